@@ -1,0 +1,1 @@
+"""Pure conversions between ROS messages and numpy / primitives (no ROS imports)."""

@@ -1,0 +1,101 @@
+"""Frozen image encoders, in a small registry keyed by id.
+
+An encoder turns RGB frames into feature rows::
+
+    enc = get_encoder("thumbnail")
+    feats = enc.encode(images)   # images: (B, H, W, 3) uint8 RGB -> (B, enc.dim) float32
+
+``dinov2-small`` (the paper's encoder) imports torch and transformers only when it
+is created; importing this package imports neither.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from remobot_ros.errors import EncoderError
+
+
+@runtime_checkable
+class Encoder(Protocol):
+    """What the policy and the dataset builder need from an encoder."""
+
+    #: Registry id plus any option that changes the features, e.g. ``"thumbnail-32x24"``.
+    id: str
+    #: Feature dimension D.
+    dim: int
+
+    def encode(self, images: np.ndarray) -> np.ndarray:
+        """``images``: (B, H, W, 3) uint8 RGB -> (B, D) float32 features."""
+        ...
+
+
+_REGISTRY: dict[str, Callable[..., Encoder]] = {}
+
+
+def register_encoder(name: str, factory: Callable[..., Encoder]) -> None:
+    """Make ``get_encoder(name, **options)`` call ``factory(**options)``."""
+    _REGISTRY[name] = factory
+
+
+def encoder_names() -> tuple[str, ...]:
+    """The registered encoder ids."""
+    _register_builtins()
+    return tuple(sorted(_REGISTRY))
+
+
+def get_encoder(name: str, **options: Any) -> Encoder:
+    """Create the encoder registered as ``name``.
+
+    Raises:
+        EncoderError: ``name`` is not registered (the message lists the ids).
+    """
+    _register_builtins()
+    factory = _REGISTRY.get(name)
+    if factory is None:
+        raise EncoderError(
+            f"unknown encoder {name!r}: expected one of {', '.join(sorted(_REGISTRY))}"
+        )
+    return factory(**options)
+
+
+def check_images(images: np.ndarray) -> np.ndarray:
+    """Validate a batch of frames; a single (H, W, 3) frame becomes a batch of one.
+
+    Returns:
+        (B, H, W, 3) uint8 array (the input itself when it already is one).
+
+    Raises:
+        EncoderError: wrong rank, channel count, dtype or an empty batch.
+    """
+    images = np.asarray(images)
+    if images.ndim == 3:
+        images = images[None]
+    if images.ndim != 4 or images.shape[-1] != 3:
+        raise EncoderError(
+            f"images must be (B, H, W, 3) or (H, W, 3) RGB, got shape {images.shape}"
+        )
+    if images.dtype != np.uint8:
+        raise EncoderError(f"images must be uint8 RGB, got dtype {images.dtype}")
+    if images.shape[0] == 0 or images.shape[1] == 0 or images.shape[2] == 0:
+        raise EncoderError(f"images must be non-empty, got shape {images.shape}")
+    return images
+
+
+def _register_builtins() -> None:
+    if "thumbnail" in _REGISTRY:
+        return
+    from remobot_ros.encoders.thumbnail import ThumbnailEncoder
+
+    register_encoder("thumbnail", ThumbnailEncoder)
+    try:
+        from remobot_ros.encoders.dinov2 import Dinov2Encoder
+    except ImportError:  # module not written yet or broken; thumbnail still works
+        return
+    register_encoder("dinov2-small", Dinov2Encoder)
+
+
+__all__ = ["Encoder", "check_images", "encoder_names", "get_encoder", "register_encoder"]

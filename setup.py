@@ -1,0 +1,65 @@
+"""ament_python package, installable with pip as well (see README)."""
+
+from __future__ import annotations
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "remobot_ros"
+
+CORE = [
+    "numpy>=1.26",
+    "scipy>=1.11",
+    "pot>=0.9.4",
+    "pyyaml>=6",
+    "rosbags>=0.11,<0.12",
+    "mcap>=1.2",
+    "pillow>=10",
+]
+EXTRAS = {
+    # the paper's encoder; torch is pinned to the CPU wheel the project is tested with
+    "encoders": ["torch==2.13.0", "transformers>=4.45", "safetensors"],
+    "sim": ["pybullet>=3.2.6"],
+    "dds": ["cyclonedds>=0.10.5"],
+    "plots": ["matplotlib>=3.8", "imageio>=2.31"],
+    "spot": ["bosdyn-client>=4.0"],
+    "dev": [
+        "pytest>=8",
+        "hypothesis>=6",
+        "ruff>=0.6",
+        "mypy>=1.10",
+        "mcap-ros2-support>=0.5",
+        "colcon-core",
+        "colcon-ros",
+        "colcon-python-setup-py",
+    ],
+}
+EXTRAS["all"] = sorted({d for k, deps in EXTRAS.items() if k != "spot" for d in deps})
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "test.*", "bench", "bench.*"]),
+    package_data={"sim_bridge": ["assets/*", "assets/**/*"], PACKAGE: ["py.typed"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+    ],
+    python_requires=">=3.10",
+    install_requires=["setuptools", *CORE],
+    extras_require=EXTRAS,
+    zip_safe=True,
+    maintainer="remobot_ros developers",
+    maintainer_email="remobot-ros@example.org",
+    description="ReMoBot retrieval policy, PyBullet Spot simulator and tools for ROS 2 Jazzy",
+    license="Apache-2.0",
+    tests_require=["pytest"],
+    entry_points={
+        "console_scripts": [
+            "remobot = remobot_ros.cli:main",
+        ],
+    },
+)

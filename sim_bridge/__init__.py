@@ -1,0 +1,1 @@
+"""PyBullet stand-in for Spot with soft cloth and the paper's three tasks."""
