@@ -30,7 +30,7 @@ T = TypeVar("T")
 _SCALARS = (bool, int, float, str)
 
 
-def option(default: Any, help: str, **kwargs: Any) -> Any:  # noqa: A002 - argparse's name
+def option(default: Any, help: str, **kwargs: Any) -> Any:
     """A dataclass field with a help text (shown in ``--help`` and parameter descriptions)."""
     return dataclasses.field(default=default, metadata={"help": help, **kwargs})
 
@@ -121,12 +121,19 @@ def add_arguments(parser: argparse.ArgumentParser, cls: type) -> None:
         flag = "--" + f.name.replace("_", "-")
         if kind is bool:
             group.add_argument(
-                flag, dest=f.name, default=None, action=argparse.BooleanOptionalAction,
+                flag,
+                dest=f.name,
+                default=None,
+                action=argparse.BooleanOptionalAction,
                 help=help_text,
             )
         else:
             group.add_argument(
-                flag, dest=f.name, default=None, type=str, metavar=kind.__name__.upper(),
+                flag,
+                dest=f.name,
+                default=None,
+                type=str,
+                metavar=kind.__name__.upper(),
                 help=help_text,
             )
 

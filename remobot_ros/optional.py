@@ -32,7 +32,7 @@ def require(module: str, *, purpose: str = "") -> ModuleType:
     try:
         return importlib.import_module(module)
     except ImportError as exc:
-        extra, dist = EXTRAS.get(module.split(".")[0], ("", module))
+        extra, dist = EXTRAS.get(module.split(".", maxsplit=1)[0], ("", module))
         hint = (
             f"pip install 'remobot_ros[{extra}]' (or: pip install {dist})"
             if extra and extra != "core"

@@ -1,0 +1,7 @@
+"""``python -m remobot_ros.cli``."""
+
+import sys
+
+from remobot_ros.cli import main
+
+sys.exit(main())

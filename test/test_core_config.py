@@ -1,0 +1,111 @@
+"""Config dataclasses -> CLI flags, ROS parameters and mappings, from one definition."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from dataclasses import dataclass
+
+import pytest
+
+from remobot_ros.config import (
+    add_arguments,
+    declare_parameters,
+    from_mapping,
+    from_namespace,
+    from_parameters,
+    option,
+    to_dict,
+)
+from remobot_ros.errors import ConfigError
+
+
+@dataclass(frozen=True, kw_only=True)
+class DemoConfig:
+    k: int = option(10, "top-K similar states")
+    rate_hz: float = option(15.0, "loop rate")
+    encoder: str = option("thumbnail", "encoder id")
+    lockstep: bool = option(True, "wait for executed")
+    dataset: str | None = option(None, "dataset path")
+    max_steps: int | None = option(None, "step limit")
+
+    def __post_init__(self) -> None:
+        if self.k < 1:
+            raise ConfigError(f"DemoConfig.k must be >= 1, got {self.k!r}")
+
+
+def parse(argv):
+    parser = argparse.ArgumentParser()
+    add_arguments(parser, DemoConfig)
+    return from_namespace(DemoConfig, parser.parse_args(argv))
+
+
+def test_flags_default_to_the_dataclass_defaults():
+    assert parse([]) == DemoConfig()
+
+
+def test_flags_set_and_coerce_each_type():
+    cfg = parse(["--k", "5", "--rate-hz", "2.5", "--encoder", "dinov2-small",
+                 "--no-lockstep", "--dataset", "x.npz", "--max-steps", "40"])  # fmt: skip
+    assert cfg == DemoConfig(
+        k=5, rate_hz=2.5, encoder="dinov2-small", lockstep=False, dataset="x.npz", max_steps=40
+    )
+
+
+def test_validation_runs_for_flags():
+    with pytest.raises(ConfigError, match=r"DemoConfig\.k must be >= 1, got 0"):
+        parse(["--k", "0"])
+    with pytest.raises(ConfigError, match=r"DemoConfig\.k must be an integer, got '2\.5'"):
+        parse(["--k", "2.5"])
+
+
+def test_help_lists_every_field_with_its_help():
+    parser = argparse.ArgumentParser()
+    add_arguments(parser, DemoConfig)
+    text = parser.format_help()
+    for flag, words in [("--k", "top-K"), ("--rate-hz", "loop rate"), ("--max-steps", "step")]:
+        assert flag in text
+        assert words in text
+
+
+def test_mapping_rejects_unknown_and_badly_typed_keys():
+    assert from_mapping(DemoConfig, {"k": 3}).k == 3
+    with pytest.raises(ConfigError, match=r"unknown DemoConfig field\(s\) 'kk'"):
+        from_mapping(DemoConfig, {"kk": 3})
+    with pytest.raises(ConfigError, match=r"DemoConfig\.lockstep must be true or false"):
+        from_mapping(DemoConfig, {"lockstep": "maybe"})
+    with pytest.raises(ConfigError, match=r"DemoConfig\.rate_hz must be a number"):
+        from_mapping(DemoConfig, {"rate_hz": "fast"})
+    with pytest.raises(ConfigError, match=r"DemoConfig\.k must be a int, got None"):
+        from_mapping(DemoConfig, {"k": None})
+
+
+class RecordingNode:
+    """Stands in for an rclpy Node's parameter interface (a plain recorder, not rclpy)."""
+
+    def __init__(self, overrides):
+        self.declared = {}
+        self.overrides = overrides
+
+    def declare_parameter(self, name, value):
+        self.declared[name] = value
+
+    def get(self, name):
+        return self.overrides.get(name, self.declared[name])
+
+
+def test_ros_parameters_round_trip_none_defaults():
+    node = RecordingNode({"k": 7})
+    declare_parameters(node, DemoConfig)
+    assert node.declared["dataset"] == ""
+    assert node.declared["max_steps"] == -1
+    assert set(node.declared) == set(to_dict(DemoConfig()))
+    cfg = from_parameters(DemoConfig, node.get)
+    assert cfg == DemoConfig(k=7)
+
+
+def test_to_dict_is_json_ready():
+    d = to_dict(DemoConfig())
+    assert d == {"k": 10, "rate_hz": 15.0, "encoder": "thumbnail", "lockstep": True,
+                 "dataset": None, "max_steps": None}  # fmt: skip
+    assert not math.isnan(d["rate_hz"])
