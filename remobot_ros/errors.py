@@ -43,3 +43,11 @@ class BagError(RemobotError):
 
 class MissingDependencyError(RemobotError, ImportError):
     """An optional dependency is not installed; the message names the pip extra."""
+
+
+class MiddlewareError(RemobotError, RuntimeError):
+    """A middleware backend cannot be opened, or a topic, type or QoS is not supported."""
+
+
+class PolicyError(RemobotError, RuntimeError):
+    """A policy is used out of order (e.g. asked to explain before any decision)."""

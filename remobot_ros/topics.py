@@ -24,3 +24,20 @@ CAMERA_HEIGHT = 480
 def absolute(topic: str) -> str:
     """``"remobot/command"`` -> ``"/remobot/command"`` (the form bags record)."""
     return topic if topic.startswith("/") else "/" + topic
+
+
+# --- additions to DESIGN.md's table (see docs/nodes.md) -------------------------------
+#: ``std_msgs/msg/String`` with a JSON object: the simulated episode's task, step, stages,
+#: success and done flag; published by the sim bridge after every step and reset.
+EPISODE_TOPIC = "remobot/episode"
+#: ``std_msgs/msg/String``: a request to start a new episode; ``data`` is ``""`` or a seed.
+#: The sim bridge resets its world; the policy node resets its history.
+RESET_TOPIC = "remobot/reset"
+#: ``sensor_msgs/msg/Image``: the policy node's debug view (current frame beside the
+#: retrieved demonstration frame, with the chosen primitive).
+DEBUG_IMAGE_TOPIC = "remobot/debug_image"
+#: ``std_msgs/msg/String``: recorder control, ``data`` is one of
+#: ``remobot_ros.nodes.recorder_core.CONTROLS`` (start, stop, success, failure).
+RECORDER_TOPIC = "remobot/recorder"
+#: ``sensor_msgs/msg/Image``: the simulator's third-person view (sim bridge, optional).
+EXTERNAL_IMAGE_TOPIC = "sim/external_camera/image"

@@ -91,10 +91,8 @@ def _register_builtins() -> None:
     from remobot_ros.encoders.thumbnail import ThumbnailEncoder
 
     register_encoder("thumbnail", ThumbnailEncoder)
-    try:
-        from remobot_ros.encoders.dinov2 import Dinov2Encoder
-    except ImportError:  # module not written yet or broken; thumbnail still works
-        return
+    from remobot_ros.encoders.dinov2 import Dinov2Encoder
+
     register_encoder("dinov2-small", Dinov2Encoder)
 
 

@@ -33,7 +33,7 @@ def area_resize(images: np.ndarray, *, width: int, height: int) -> np.ndarray:
     b, h, w, _ = images.shape
     if height > h or width > w:
         raise EncoderError(f"thumbnail {width}x{height} is larger than the frame {w}x{h}")
-    x = images.astype(np.float32)
+    x: np.ndarray = images.astype(np.float32)
     if h % height == 0 and w % width == 0:
         x = x.reshape(b, height, h // height, width, w // width, 3).mean(axis=(2, 4))
     else:
@@ -49,7 +49,10 @@ class ThumbnailEncoder:
     """Thumbnail features: (B, H, W, 3) uint8 -> (B, 3 * width * height) float32."""
 
     def __init__(self, *, width: int = 32, height: int = 24) -> None:
-        if not (isinstance(width, int) and isinstance(height, int) and width > 0 and height > 0):
+        sizes_ok = all(
+            isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in (width, height)
+        )
+        if not sizes_ok:
             raise EncoderError(
                 f"thumbnail width and height must be positive ints, got {width!r}x{height!r}"
             )
