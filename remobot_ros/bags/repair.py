@@ -1,0 +1,198 @@
+"""Make an unfinished recording (``<bag>.partial/``) a valid bag again.
+
+A recording killed hard (SIGKILL, power loss) leaves its staging directory:
+the facts sidecar and an MCAP file that stops somewhere in the data section, with
+no summary, footer or ``metadata.yaml``. Repair keeps every complete top-level
+MCAP record (whole chunks; a torn last record is cut off), rewrites the
+recovered messages into a fresh bag with ``status: repaired`` and
+``success: unknown`` in ``custom_data``, and moves it to ``<bag>``. Nothing is
+renamed until the new bag is closed, so an interrupted repair can be re-run.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import logging
+import os
+import shutil
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from remobot_ros.bags.schema import (
+    FACTS_SIDECAR,
+    METADATA_VERSION,
+    PARTIAL_SUFFIX,
+    qos_profiles,
+    typestore,
+)
+from remobot_ros.errors import BagError
+from remobot_ros.optional import require
+
+log = logging.getLogger(__name__)
+_MAGIC = b"\x89MCAP0\r\n"
+_RECORD_HEADER = 9  # opcode (1 byte) + length (8 bytes, little endian)
+
+
+@dataclass
+class RepairReport:
+    """What :func:`repair_bag` did.
+
+    Attributes:
+        bag: the repaired bag directory.
+        counts: recovered messages per topic.
+        dropped_bytes: bytes of the MCAP file after the last complete record.
+        already_closed: the staging dir held a finished bag; it was only moved.
+    """
+
+    bag: Path
+    counts: dict[str, int] = field(default_factory=dict)
+    dropped_bytes: int = 0
+    already_closed: bool = False
+
+
+def _staging(path: Path) -> tuple[Path, Path]:
+    """(staging dir, target bag dir) for a ``.partial`` dir or the bag name it belongs to."""
+    if path.name.endswith(PARTIAL_SUFFIX):
+        staging = path
+    else:
+        staging = path.with_name(path.name + PARTIAL_SUFFIX)
+    if not staging.is_dir():
+        if path.is_dir() and (path / "metadata.yaml").exists():
+            raise BagError(f"{path} is a finished bag: nothing to repair")
+        raise BagError(
+            f"no unfinished recording at {staging}: expected a <bag>{PARTIAL_SUFFIX} dir"
+        )
+    return staging, staging.with_name(staging.name[: -len(PARTIAL_SUFFIX)])
+
+
+def _leftover_only(staging: Path) -> bool:
+    """True when ``staging`` holds nothing but the facts sidecar (killed after the rename)."""
+    return all(p.name == FACTS_SIDECAR or p.is_dir() for p in staging.rglob("*"))
+
+
+def complete_prefix(data: bytes) -> int:
+    """Length of the longest prefix of an MCAP byte string made of whole records.
+
+    Raises:
+        BagError: the data does not start with the MCAP magic.
+    """
+    if not data.startswith(_MAGIC):
+        raise BagError("not an MCAP file (no MCAP magic at the start)")
+    pos = len(_MAGIC)
+    while pos + _RECORD_HEADER <= len(data):
+        (length,) = struct.unpack_from("<Q", data, pos + 1)
+        end = pos + _RECORD_HEADER + length
+        if end > len(data):
+            break
+        pos = end
+    return pos
+
+
+def recover_mcap(path: Path) -> tuple[list[tuple[str, str, int, bytes]], int]:
+    """Messages ``(topic, msgtype, log_time_ns, cdr bytes)`` of a possibly torn MCAP file.
+
+    Returns:
+        (messages in file order, bytes dropped at the end).
+    """
+    stream_reader = require("mcap.stream_reader", purpose="repairing bags")
+    records_mod = require("mcap.records", purpose="repairing bags")
+    exceptions = require("mcap.exceptions", purpose="repairing bags")
+    data = path.read_bytes()
+    keep = complete_prefix(data)
+    schemas: dict[int, str] = {}
+    channels: dict[int, tuple[str, str]] = {}
+    messages: list[tuple[str, str, int, bytes]] = []
+    reader = stream_reader.StreamReader(io.BytesIO(data[:keep]), record_size_limit=None)
+    try:
+        for record in reader.records:
+            if isinstance(record, records_mod.Schema):
+                schemas[record.id] = record.name
+            elif isinstance(record, records_mod.Channel):
+                channels[record.id] = (record.topic, schemas.get(record.schema_id, ""))
+            elif isinstance(record, records_mod.Message) and record.channel_id in channels:
+                topic, msgtype = channels[record.channel_id]
+                messages.append((topic, msgtype, record.log_time, bytes(record.data)))
+    except exceptions.EndOfFile:
+        pass  # no footer: the stream just ends
+    except (exceptions.McapError, struct.error, ValueError) as exc:
+        # a record that is whole but unreadable (e.g. a corrupt chunk): stop there
+        log.warning("%s: stopped at an unreadable record: %s", path, exc)
+    return messages, len(data) - keep
+
+
+def _read_sidecar(staging: Path) -> dict[str, Any]:
+    try:
+        return json.loads((staging / FACTS_SIDECAR).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        log.warning(
+            "%s: no readable %s; the repaired bag has no episode facts", staging, FACTS_SIDECAR
+        )
+        return {}
+
+
+def repair_bag(path: str | os.PathLike[str], *, compress: bool = True) -> RepairReport:
+    """Turn the unfinished recording ``path`` (``<bag>.partial`` or ``<bag>``) into ``<bag>``.
+
+    Raises:
+        BagError: nothing to repair, the target exists, or the storage is not MCAP.
+    """
+    staging, target = _staging(Path(path))
+    if target.exists():
+        if (target / "metadata.yaml").is_file() and _leftover_only(staging):
+            shutil.rmtree(staging)  # the bag was finished; only the cleanup was cut short
+            return RepairReport(bag=target, already_closed=True)
+        raise BagError(f"{target} exists already: move it away before repairing {staging}")
+    sidecar = _read_sidecar(staging)
+    inner = staging / sidecar.get("bag", target.name)
+    if (inner / "metadata.yaml").exists():  # killed between closing and renaming
+        os.replace(inner, target)
+        shutil.rmtree(staging)
+        return RepairReport(bag=target, already_closed=True)
+    mcaps = sorted(inner.glob("*.mcap")) if inner.is_dir() else []
+    if not mcaps:
+        raise BagError(
+            f"{staging}: no MCAP file to recover (sqlite3 recordings cannot be repaired)"
+        )
+    messages, dropped = recover_mcap(mcaps[0])
+
+    rosbag2 = require("rosbags.rosbag2", purpose="repairing bags")
+    store = typestore()
+    scratch = staging / ".repair"
+    if scratch.exists():  # left by an interrupted repair
+        shutil.rmtree(scratch)
+    scratch.mkdir()
+    rebuilt = scratch / target.name
+    writer = rosbag2.Writer(
+        rebuilt, version=METADATA_VERSION, storage_plugin=rosbag2.StoragePlugin.MCAP
+    )
+    if compress:
+        writer.set_compression(rosbag2.CompressionMode.STORAGE, rosbag2.CompressionFormat.ZSTD)
+    counts: dict[str, int] = {}
+    with writer:
+        connections: dict[tuple[str, str], Any] = {}
+        for topic, msgtype, stamp, raw in messages:
+            key = (topic, msgtype)
+            if key not in connections:
+                if msgtype not in store.types:
+                    log.warning("%s: skipping topic %s of unknown type %r", staging, topic, msgtype)
+                    connections[key] = None
+                else:
+                    connections[key] = writer.add_connection(
+                        topic, msgtype, typestore=store, offered_qos_profiles=qos_profiles(topic)
+                    )
+            if connections[key] is not None:
+                writer.write(connections[key], stamp, raw)
+                counts[topic] = counts.get(topic, 0) + 1
+        for name, value in sidecar.get("facts", {"remobot.status": "repaired"}).items():
+            writer.set_custom_data(str(name), str(value))
+        writer.set_custom_data("remobot.status", "repaired")
+        writer.set_custom_data("remobot.success", "unknown")
+    os.replace(rebuilt, target)
+    shutil.rmtree(staging)
+    log.info(
+        "repaired %s: %s messages, %d torn bytes dropped", target, sum(counts.values()), dropped
+    )
+    return RepairReport(bag=target, counts=counts, dropped_bytes=dropped)
