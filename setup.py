@@ -21,7 +21,7 @@ EXTRAS = {
     # the paper's encoder; torch is pinned to the CPU wheel the project is tested with
     "encoders": ["torch==2.13.0", "transformers>=4.45", "safetensors"],
     "sim": ["pybullet>=3.2.6"],
-    "dds": ["cyclonedds>=0.10.5"],
+    "dds": ["cyclonedds>=11,<12"],
     "plots": ["matplotlib>=3.8", "imageio>=2.31"],
     "spot": ["bosdyn-client>=4.0"],
     "dev": [
@@ -60,6 +60,11 @@ setup(
     entry_points={
         "console_scripts": [
             "remobot = remobot_ros.cli:main",
+            "spot_executor = remobot_ros.nodes.spot_executor:main",
+            "policy_node = remobot_ros.nodes.policy_node:main",
+            "sim_bridge = sim_bridge.bridge_node:main",
+            "teleop = remobot_ros.nodes.teleop:main",
+            "recorder = remobot_ros.nodes.recorder:main",
         ],
     },
 )

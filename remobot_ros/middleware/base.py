@@ -1,0 +1,351 @@
+"""The backend-neutral node API: messages, QoS and the :class:`Context` every backend implements.
+
+Node code is written once against this module and runs on every backend
+(``rclpy``, ``dds``, ``inproc``)::
+
+    with open_backend(node_name="policy_node") as ctx:
+        pub = ctx.create_publisher(COMMAND_TOPIC, "string")
+        ctx.create_subscription(IMAGE_TOPIC, "image", on_image, qos=SENSOR_DATA_QOS)
+        ctx.spin()
+
+Messages are plain dataclasses with the ROS field names (:class:`Image`,
+:class:`String`), so duck-typed converters such as ``msg_adapters`` work on all
+backends. Publishers accept any object with those fields (these dataclasses, an
+rclpy message, a Cyclone IDL sample); subscription callbacks always receive these
+dataclasses, with ``Image.data`` as ``bytes``.
+"""
+
+from __future__ import annotations
+
+import abc
+import argparse
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from types import TracebackType
+from typing import Any, Literal, Protocol, TypeVar
+
+from remobot_ros import config as config_mod
+from remobot_ros import topics
+from remobot_ros.errors import ConfigError, MiddlewareError
+from remobot_ros.middleware.names import is_valid_token, normalize_namespace, resolve_topic
+
+T = TypeVar("T")
+
+#: The message kinds a publisher or subscription can carry.
+MessageKind = Literal["image", "string"]
+#: kind -> ROS type name (``sensor_msgs/msg/Image`` ...), from the one vocabulary.
+ROS_TYPES: dict[str, str] = {"image": topics.IMAGE_TYPE, "string": topics.STRING_TYPE}
+
+
+@dataclass(slots=True)
+class Time:
+    """``builtin_interfaces/msg/Time``: seconds and nanoseconds since the epoch."""
+
+    sec: int = 0
+    nanosec: int = 0
+
+    @classmethod
+    def from_ns(cls, ns: int) -> Time:
+        sec, nanosec = divmod(int(ns), 1_000_000_000)
+        return cls(sec=sec, nanosec=nanosec)
+
+    def to_ns(self) -> int:
+        return int(self.sec) * 1_000_000_000 + int(self.nanosec)
+
+
+@dataclass(slots=True)
+class Header:
+    """``std_msgs/msg/Header``."""
+
+    stamp: Time = field(default_factory=Time)
+    frame_id: str = ""
+
+
+@dataclass(slots=True)
+class Image:
+    """``sensor_msgs/msg/Image``: ``data`` holds ``height * step`` bytes.
+
+    When publishing, ``data`` may be any C-contiguous buffer (``bytes``, ``bytearray``,
+    a uint8 numpy array as ``msg_adapters.rgb_to_image_fields`` returns); received
+    messages always carry ``bytes``.
+    """
+
+    header: Header = field(default_factory=Header)
+    height: int = 0
+    width: int = 0
+    encoding: str = ""
+    is_bigendian: int = 0
+    step: int = 0
+    data: bytes = b""
+
+
+@dataclass(slots=True)
+class String:
+    """``std_msgs/msg/String``."""
+
+    data: str = ""
+
+
+MESSAGE_CLASSES: dict[str, type] = {"image": Image, "string": String}
+
+
+def check_kind(kind: str) -> str:
+    """Return ``kind`` if it is a known message kind, else raise naming the choices."""
+    if kind not in MESSAGE_CLASSES:
+        raise MiddlewareError(
+            f"unknown message kind {kind!r}: expected one of {', '.join(MESSAGE_CLASSES)}"
+        )
+    return kind
+
+
+def as_bytes(data: Any) -> bytes:
+    """Image data as bytes: a contiguous buffer (bytes, bytearray, memoryview,
+    array('B'), uint8 ndarray) or a list of ints 0..255 (an element-wise decoded
+    ``sequence<uint8>``)."""
+    if isinstance(data, bytes):
+        return data
+    try:
+        if isinstance(data, list | tuple):
+            return bytes(data)
+        return memoryview(data).tobytes()
+    except (TypeError, ValueError):
+        raise MiddlewareError(
+            f"Image.data must be a bytes-like buffer or a list of ints 0..255, "
+            f"got {type(data).__name__}"
+        ) from None
+
+
+def to_neutral(kind: str, msg: Any) -> Image | String:
+    """A duck-typed message (rclpy, IDL sample or neutral) as the neutral dataclass.
+
+    ``Image.data`` comes out as immutable ``bytes`` (copied unless it already is).
+    Raises :class:`MiddlewareError` naming the field that is missing or of a wrong type.
+    """
+    try:
+        if kind == "string":
+            if isinstance(msg, String) and isinstance(msg.data, str):
+                return msg
+            if not isinstance(msg.data, str):
+                raise MiddlewareError(
+                    f"String.data must be a str, got {type(msg.data).__name__} {msg.data!r}"
+                )
+            return String(data=msg.data)
+        if isinstance(msg, Image) and isinstance(msg.data, bytes):
+            return msg
+        stamp = msg.header.stamp
+        return Image(
+            header=Header(
+                stamp=Time(sec=int(stamp.sec), nanosec=int(stamp.nanosec)),
+                frame_id=str(msg.header.frame_id),
+            ),
+            height=int(msg.height),
+            width=int(msg.width),
+            encoding=str(msg.encoding),
+            is_bigendian=int(msg.is_bigendian),
+            step=int(msg.step),
+            data=as_bytes(msg.data),
+        )
+    except AttributeError as exc:
+        raise MiddlewareError(
+            f"{type(msg).__name__} is not a {ROS_TYPES[kind]} message: {exc}"
+        ) from None
+    except (TypeError, ValueError) as exc:
+        raise MiddlewareError(
+            f"bad {ROS_TYPES[kind]} field in {type(msg).__name__}: {exc}"
+        ) from None
+
+
+@dataclass(frozen=True, kw_only=True)
+class QoS:
+    """The subset of ROS 2 QoS the nodes use (history is always keep-last).
+
+    ``DEFAULT_QOS`` equals rclpy's default for ``create_publisher(..., 10)``:
+    reliable, keep-last 10, volatile. ``SENSOR_DATA_QOS`` equals
+    ``rclpy.qos.qos_profile_sensor_data``: best effort, keep-last 5, volatile.
+    A best-effort subscription matches a reliable publisher, not the reverse.
+    """
+
+    reliable: bool = True
+    depth: int = 10
+    transient_local: bool = False
+
+    def __post_init__(self) -> None:
+        if isinstance(self.depth, bool) or not isinstance(self.depth, int) or self.depth < 1:
+            raise ConfigError(f"QoS depth must be an integer >= 1, got {self.depth!r}")
+
+
+DEFAULT_QOS = QoS()
+SENSOR_DATA_QOS = QoS(reliable=False, depth=5)
+
+
+class Logger(Protocol):
+    """What node code may call on ``ctx.logger`` (``logging.Logger`` and rclpy's logger fit)."""
+
+    def debug(self, msg: str, /) -> Any: ...
+    def info(self, msg: str, /) -> Any: ...
+    def warning(self, msg: str, /) -> Any: ...
+    def error(self, msg: str, /) -> Any: ...
+
+
+class Publisher(Protocol):
+    topic: str
+
+    def publish(self, msg: Any) -> None: ...
+
+
+class Subscription(Protocol):
+    topic: str
+
+
+class Timer(Protocol):
+    def cancel(self) -> None: ...
+
+
+class Context(abc.ABC):
+    """One node on one backend. Not thread-safe except :meth:`Publisher.publish` and
+    :meth:`shutdown`; callbacks run on the thread that calls :meth:`spin`/:meth:`spin_once`.
+
+    Use as a context manager (``with open_backend(...) as ctx:``) so :meth:`shutdown`
+    always runs.
+    """
+
+    #: the backend's name: "rclpy", "dds" or "inproc"
+    backend: str = ""
+
+    def __init__(self, *, node_name: str, namespace: str = "") -> None:
+        if not is_valid_token(node_name):
+            raise ConfigError(
+                f"node name {node_name!r} is invalid: expected letters, digits and '_', "
+                "not starting with a digit"
+            )
+        self.node_name = node_name
+        self.namespace = normalize_namespace(namespace)
+
+    # -- names and time -------------------------------------------------------------
+    def resolve(self, topic: str) -> str:
+        """The absolute topic name (``remobot/command`` in ``/ns`` -> ``/ns/remobot/command``)."""
+        return resolve_topic(topic, namespace=self.namespace, node_name=self.node_name)
+
+    def now_ns(self) -> int:
+        """The node clock in nanoseconds since the epoch (system time, as ROS by default)."""
+        return time.time_ns()
+
+    # -- entities -------------------------------------------------------------------
+    @property
+    @abc.abstractmethod
+    def logger(self) -> Logger: ...
+
+    @abc.abstractmethod
+    def create_publisher(
+        self, topic: str, kind: MessageKind, *, qos: QoS = DEFAULT_QOS
+    ) -> Publisher: ...
+
+    @abc.abstractmethod
+    def create_subscription(
+        self,
+        topic: str,
+        kind: MessageKind,
+        callback: Callable[[Any], None],
+        *,
+        qos: QoS = DEFAULT_QOS,
+    ) -> Subscription: ...
+
+    @abc.abstractmethod
+    def create_timer(self, period_s: float, callback: Callable[[], None]) -> Timer: ...
+
+    # -- execution ------------------------------------------------------------------
+    @abc.abstractmethod
+    def spin_once(self, timeout_s: float | None = 0.0) -> bool:
+        """Run the callbacks that are ready (waiting up to ``timeout_s``); True if any ran."""
+
+    def spin(self) -> None:
+        """Run callbacks until :meth:`shutdown` (from a callback or another thread) or Ctrl-C.
+
+        As in rclpy, an exception raised by a callback propagates out of ``spin``:
+        nodes catch and log bad input inside their callbacks.
+        """
+        try:
+            while self.ok():
+                self.spin_once(0.1)
+        except KeyboardInterrupt:
+            pass
+
+    def spin_until(self, done: Callable[[], bool], *, timeout_s: float) -> bool:
+        """Spin until ``done()`` is true (returns True) or ``timeout_s`` passes (False)."""
+        deadline = time.monotonic() + timeout_s
+        while not done():
+            left = deadline - time.monotonic()
+            if left <= 0 or not self.ok():
+                return done()
+            self.spin_once(min(left, 0.05))
+        return True
+
+    @abc.abstractmethod
+    def ok(self) -> bool:
+        """False once :meth:`shutdown` was called."""
+
+    @abc.abstractmethod
+    def shutdown(self) -> None:
+        """Release the node's entities; idempotent."""
+
+    def __enter__(self) -> Context:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.shutdown()
+
+    # -- parameters -----------------------------------------------------------------
+    def load_config(
+        self,
+        cls: type[T],
+        *,
+        cli: argparse.Namespace | None = None,
+        overrides: Mapping[str, Any] | None = None,
+    ) -> T:
+        """Build the node's config dataclass ``cls``.
+
+        Precedence (low to high): dataclass defaults, ROS parameters (rclpy backend
+        only, declared here from ``cls``), command-line flags the user gave (made
+        with :func:`remobot_ros.config.add_arguments`), then ``overrides``.
+        """
+        values = self._parameter_values(cls)
+        if cli is not None:
+            values.update(
+                {
+                    f.name: getattr(cli, f.name)
+                    for f in config_mod.fields(cls)
+                    if getattr(cli, f.name, None) is not None
+                }
+            )
+        values.update(overrides or {})
+        return config_mod.from_mapping(cls, values)
+
+    def _parameter_values(self, cls: type) -> dict[str, Any]:
+        """Values from the backend's parameter system (none outside rclpy)."""
+        return {}
+
+
+def spin_all(contexts: list[Context], *, done: Callable[[], bool], timeout_s: float) -> bool:
+    """Spin several contexts in this thread, round robin, until ``done()`` or the timeout.
+
+    On the inproc backend each ``spin_once(0)`` runs at most one callback, so a
+    single-threaded run of several nodes is deterministic.
+    """
+    if not contexts:
+        raise MiddlewareError("spin_all needs at least one context")
+    deadline = time.monotonic() + timeout_s
+    while not done():
+        if time.monotonic() >= deadline or not all(c.ok() for c in contexts):
+            return done()
+        ran = False
+        for ctx in contexts:
+            ran = ctx.spin_once(0.0) or ran
+        if not ran:
+            contexts[0].spin_once(0.005)
+    return True

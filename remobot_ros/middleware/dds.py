@@ -1,0 +1,267 @@
+"""The ``dds`` backend: Eclipse Cyclone DDS speaking ROS 2's wire conventions.
+
+A ROS 2 graph on ``rmw_cyclonedds_cpp`` (same domain, reachable network) sees these
+topics as ordinary ROS topics:
+
+* topic ``remobot/command`` of a node in namespace ``/`` is the DDS topic
+  ``rt/remobot/command`` (see :mod:`remobot_ros.middleware.names`);
+* types are ``std_msgs::msg::dds_::String_`` and ``sensor_msgs::msg::dds_::Image_``
+  (with ``std_msgs::msg::dds_::Header_``, ``builtin_interfaces::msg::dds_::Time_``),
+  final structs in plain XCDR1 (:mod:`remobot_ros.middleware.dds_types`);
+* QoS maps one to one: reliable / best effort, keep-last ``depth``, volatile /
+  transient local, and data representation XCDR1 as ``rmw_cyclonedds_cpp`` sets it.
+
+The domain id is ``ROS_DOMAIN_ID`` (default 0), as in ROS 2; Cyclone reads its
+configuration from ``CYCLONEDDS_URI`` (tests use :mod:`~remobot_ros.middleware.loopback`).
+One participant per process and domain is shared by all nodes, as ROS 2 does.
+Callbacks run on the thread that spins the context; ``publish`` and ``shutdown``
+may be called from any thread.
+
+Not done: the ``typehash=`` USER_DATA that Jazzy's rmw adds for ``ros2 topic info
+--verbose``; ROS 2 matches without it.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from remobot_ros.errors import ConfigError, MiddlewareError
+from remobot_ros.middleware.base import (
+    DEFAULT_QOS,
+    Context,
+    Logger,
+    MessageKind,
+    QoS,
+    check_kind,
+    to_neutral,
+)
+from remobot_ros.middleware.names import dds_topic_name
+from remobot_ros.middleware.timers import Timer, TimerSet
+from remobot_ros.optional import require
+
+require("cyclonedds", purpose="the dds middleware backend")
+
+from cyclonedds.core import GuardCondition, Policy, Qos, ReadCondition, WaitSet  # noqa: E402
+from cyclonedds.domain import DomainParticipant  # noqa: E402
+from cyclonedds.internal import InvalidSample  # noqa: E402
+from cyclonedds.pub import DataWriter  # noqa: E402
+from cyclonedds.sub import DataReader  # noqa: E402
+from cyclonedds.topic import Topic  # noqa: E402
+from cyclonedds.util import duration  # noqa: E402
+
+from remobot_ros.middleware.dds_types import IDL_TYPES  # noqa: E402
+
+#: samples taken from one reader per take() call
+_TAKE_BATCH = 16
+_ANY_STATE = 0  # cyclonedds: mask 0 = any sample/view/instance state
+
+_participants: dict[int, DomainParticipant] = {}
+_topics: dict[tuple[int, str, str], Topic] = {}
+_lock = threading.Lock()
+
+
+def domain_id_from_env(env: dict[str, str] | None = None) -> int:
+    """``ROS_DOMAIN_ID`` as an int (0 when unset), validated to 0..232."""
+    raw = (os.environ if env is None else env).get("ROS_DOMAIN_ID", "").strip()
+    if not raw:
+        return 0
+    if not raw.isdigit() or not 0 <= int(raw) <= 232:
+        raise ConfigError(f"ROS_DOMAIN_ID={raw!r} is invalid: expected an integer in 0..232")
+    return int(raw)
+
+
+def participant(domain_id: int) -> DomainParticipant:
+    """The process's participant on ``domain_id`` (created on first use)."""
+    with _lock:
+        if domain_id not in _participants:
+            try:
+                _participants[domain_id] = DomainParticipant(domain_id)
+            except Exception as exc:
+                raise MiddlewareError(
+                    f"cannot create a Cyclone DDS participant on domain {domain_id} "
+                    f"(CYCLONEDDS_URI={os.environ.get('CYCLONEDDS_URI', '')!r}): {exc}"
+                ) from exc
+        return _participants[domain_id]
+
+
+def _topic(dp: DomainParticipant, domain_id: int, name: str, idl_type: type) -> Topic:
+    key = (domain_id, name, idl_type.__name__)
+    with _lock:
+        if key not in _topics:
+            _topics[key] = Topic(dp, name, idl_type)
+        return _topics[key]
+
+
+def dds_qos(qos: QoS) -> Qos:
+    """The Cyclone QoS for a :class:`~remobot_ros.middleware.base.QoS`."""
+    return Qos(
+        Policy.Reliability.Reliable(max_blocking_time=duration(milliseconds=100))
+        if qos.reliable
+        else Policy.Reliability.BestEffort,
+        Policy.History.KeepLast(depth=qos.depth),
+        Policy.Durability.TransientLocal if qos.transient_local else Policy.Durability.Volatile,
+        Policy.DataRepresentation(use_cdrv0_representation=True),
+    )
+
+
+@dataclass(eq=False)
+class _Publisher:
+    topic: str
+    kind: str
+    writer: Any
+    convert: Callable[[Any], Any]
+    owner: DdsContext
+
+    def publish(self, msg: Any) -> None:
+        writer = self.writer  # a local reference keeps the entity alive during write
+        if writer is None or not self.owner.ok():
+            raise MiddlewareError(f"publisher on {self.topic!r}: node is shut down")
+        writer.write(self.convert(msg))
+
+
+@dataclass(eq=False)
+class _Subscription:
+    topic: str
+    kind: str
+    reader: Any
+    condition: Any
+    callback: Callable[[Any], None]
+
+
+class DdsContext(Context):
+    """A node on Cyclone DDS."""
+
+    backend = "dds"
+
+    def __init__(
+        self, *, node_name: str, namespace: str = "", domain_id: int | None = None
+    ) -> None:
+        super().__init__(node_name=node_name, namespace=namespace)
+        self.domain_id = domain_id_from_env() if domain_id is None else domain_id
+        self._dp = participant(self.domain_id)
+        self._waitset = WaitSet(self._dp)
+        self._guard = GuardCondition(self._dp)
+        self._waitset.attach(self._guard)
+        self._pubs: list[_Publisher] = []
+        self._subs: list[_Subscription] = []
+        self._timers = TimerSet()
+        self._state_lock = threading.Lock()
+        self._ok = True
+        self._spinning = False
+        self._logger = logging.getLogger(f"remobot.{node_name}")
+
+    @property
+    def logger(self) -> Logger:
+        return self._logger
+
+    def _check_open(self) -> None:
+        if not self._ok:
+            raise MiddlewareError(f"node {self.node_name!r} is shut down")
+
+    def create_publisher(
+        self, topic: str, kind: MessageKind, *, qos: QoS = DEFAULT_QOS
+    ) -> _Publisher:
+        self._check_open()
+        idl_type, convert = IDL_TYPES[check_kind(kind)]
+        name = self.resolve(topic)
+        dds_topic = _topic(self._dp, self.domain_id, dds_topic_name(name), idl_type)
+        writer = DataWriter(self._dp, dds_topic, qos=dds_qos(qos))
+        pub = _Publisher(name, kind, writer, convert, self)
+        self._pubs.append(pub)
+        return pub
+
+    def create_subscription(
+        self,
+        topic: str,
+        kind: MessageKind,
+        callback: Callable[[Any], None],
+        *,
+        qos: QoS = DEFAULT_QOS,
+    ) -> _Subscription:
+        self._check_open()
+        idl_type, _ = IDL_TYPES[check_kind(kind)]
+        name = self.resolve(topic)
+        dds_topic = _topic(self._dp, self.domain_id, dds_topic_name(name), idl_type)
+        reader = DataReader(self._dp, dds_topic, qos=dds_qos(qos))
+        condition = ReadCondition(reader, _ANY_STATE)
+        self._waitset.attach(condition)
+        sub = _Subscription(name, kind, reader, condition, callback)
+        self._subs.append(sub)
+        return sub
+
+    def create_timer(self, period_s: float, callback: Callable[[], None]) -> Timer:
+        self._check_open()
+        timer = self._timers.add(period_s, callback)
+        self._guard.set(True)  # a spinner waiting without timers re-plans its wait
+        return timer
+
+    # -- execution ------------------------------------------------------------------
+    def spin_once(self, timeout_s: float | None = 0.0) -> bool:
+        with self._state_lock:
+            if not self._ok:
+                return False
+            self._spinning = True
+        try:
+            return self._spin_once(timeout_s)
+        finally:
+            with self._state_lock:
+                self._spinning = False
+                closing = not self._ok
+            if closing:
+                self._destroy()
+
+    def _spin_once(self, timeout_s: float | None) -> bool:
+        now = time.monotonic()
+        waits = [w for w in (timeout_s, self._timers.seconds_to_next(now)) if w is not None]
+        wait_s = min(waits) if waits else 3600.0
+        if wait_s > 0:
+            self._waitset.wait(int(wait_s * 1e9))  # 0 on timeout: timers may be due now
+        self._guard.set(False)
+        ran = False
+        for sub in list(self._subs):
+            while self._ok:
+                samples = sub.reader.take(N=_TAKE_BATCH)
+                for sample in samples:
+                    if not isinstance(sample, InvalidSample):  # dispose/unregister notices
+                        sub.callback(to_neutral(sub.kind, sample))
+                        ran = True
+                if len(samples) < _TAKE_BATCH:
+                    break
+        callback = self._timers.pop_due(time.monotonic()) if self._ok else None
+        if callback is not None:
+            callback()
+            ran = True
+        return ran
+
+    def ok(self) -> bool:
+        return self._ok
+
+    def shutdown(self) -> None:
+        with self._state_lock:
+            if not self._ok:
+                return
+            self._ok = False
+            deferred = self._spinning
+        if deferred:
+            self._guard.set(True)  # the spinning thread wakes up and destroys
+        else:
+            self._destroy()
+
+    def _destroy(self) -> None:
+        """Delete readers and writers: cyclonedds deletes an entity with its last Python
+        reference, so the handles given to the node code let go of theirs too."""
+        self._timers.cancel_all()
+        for sub in self._subs:
+            self._waitset.detach(sub.condition)
+            sub.condition = sub.reader = None
+        for pub in self._pubs:
+            pub.writer = None
+        self._waitset.detach(self._guard)
+        self._subs.clear()
+        self._pubs.clear()

@@ -1,0 +1,216 @@
+"""The ``rclpy`` backend: ROS 2 Jazzy, following the jazzy branch of ros2/demos.
+
+One context is one ``rclpy.node.Node`` (composition, not a subclass), used as the
+demos do::
+
+    rclpy.init(args=args)                        # RclpyContext.__init__
+    node = Node(name, namespace=ns)
+    pub = node.create_publisher(String, topic, QoSProfile(depth=10, ...))
+    try:
+        rclpy.spin(node)                         # RclpyContext.spin
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()                      # RclpyContext.shutdown
+        rclpy.try_shutdown()
+
+No ``with rclpy.init():`` (that is Rolling, not Jazzy). Message classes
+(``sensor_msgs.msg.Image``, ``std_msgs.msg.String``) are imported when the first
+publisher or subscription of that kind is made. Topic names are passed to rclpy
+unresolved, so ROS remapping (``--ros-args -r``) applies.
+
+This module cannot run where ROS 2 is not installed; CI type-checks it against
+rclpy's Python sources (``.ci/check_rclpy_types.sh``). The API used exists
+unchanged in Humble and Jazzy (see docs/middleware.md).
+"""
+
+from __future__ import annotations
+
+import array
+import contextlib
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from remobot_ros import config as config_mod
+from remobot_ros.errors import MiddlewareError
+from remobot_ros.middleware.base import (
+    DEFAULT_QOS,
+    Context,
+    Logger,
+    MessageKind,
+    QoS,
+    as_bytes,
+    check_kind,
+    to_neutral,
+)
+
+
+def ros_qos(qos: QoS) -> QoSProfile:
+    """The rclpy QoS profile equal to ``qos`` (keep-last history)."""
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=qos.depth,
+        reliability=ReliabilityPolicy.RELIABLE if qos.reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=(
+            DurabilityPolicy.TRANSIENT_LOCAL if qos.transient_local else DurabilityPolicy.VOLATILE
+        ),
+    )
+
+
+def message_class(kind: str) -> Any:
+    """The rclpy message class of a kind, imported on first use."""
+    if check_kind(kind) == "image":
+        from sensor_msgs.msg import Image
+
+        return Image
+    from std_msgs.msg import String
+
+    return String
+
+
+def to_ros(kind: str, msg: Any, cls: Any) -> Any:
+    """A duck-typed message as an instance of the rclpy class ``cls``."""
+    if isinstance(msg, cls):
+        return msg
+    if kind == "string":
+        return cls(data=str(msg.data))
+    ros = cls()
+    ros.header.stamp.sec = int(msg.header.stamp.sec)
+    ros.header.stamp.nanosec = int(msg.header.stamp.nanosec)
+    ros.header.frame_id = str(msg.header.frame_id)
+    ros.height = int(msg.height)
+    ros.width = int(msg.width)
+    ros.encoding = str(msg.encoding)
+    ros.is_bigendian = int(msg.is_bigendian)
+    ros.step = int(msg.step)
+    # array('B') is taken as is by the generated setter; a list or bytes is checked
+    # element by element (tens of ms per frame)
+    ros.data = array.array("B", as_bytes(msg.data))
+    return ros
+
+
+def init_args(args: Sequence[str] | None) -> list[str] | None:
+    """The argument list for ``rclpy.init``: None (sys.argv) or a program name followed by
+    ``args``; ``args`` may be just the ROS arguments (``--ros-args ...``) from
+    :func:`~remobot_ros.middleware.select.split_ros_args`."""
+    if args is None:
+        return None
+    argv = list(args)
+    if not argv or argv[0].startswith("-"):
+        argv.insert(0, sys.argv[0] if sys.argv and sys.argv[0] else "remobot_ros")
+    return argv
+
+
+@dataclass(eq=False)
+class _Publisher:
+    topic: str
+    kind: str
+    publisher: Any
+    cls: Any
+
+    def publish(self, msg: Any) -> None:
+        self.publisher.publish(to_ros(self.kind, msg, self.cls))
+
+
+@dataclass(eq=False)
+class _Subscription:
+    topic: str
+    subscription: Any
+
+
+class RclpyContext(Context):
+    """A node on ROS 2 through rclpy."""
+
+    backend = "rclpy"
+
+    def __init__(
+        self, *, node_name: str, namespace: str = "", args: Sequence[str] | None = None
+    ) -> None:
+        super().__init__(node_name=node_name, namespace=namespace)
+        self._owns_init = not rclpy.ok()
+        if self._owns_init:
+            rclpy.init(args=init_args(args))
+        self.node = Node(node_name, namespace=self.namespace)
+        self._ran = False
+        self._closed = False
+
+    @property
+    def logger(self) -> Logger:
+        logger: Logger = self.node.get_logger()
+        return logger
+
+    def now_ns(self) -> int:
+        return int(self.node.get_clock().now().nanoseconds)
+
+    def _track(self, callback: Callable[..., None]) -> Callable[..., None]:
+        def run(*args: Any) -> None:
+            self._ran = True
+            callback(*args)
+
+        return run
+
+    def create_publisher(
+        self, topic: str, kind: MessageKind, *, qos: QoS = DEFAULT_QOS
+    ) -> _Publisher:
+        cls = message_class(kind)
+        pub = self.node.create_publisher(cls, topic, ros_qos(qos))
+        return _Publisher(pub.topic_name, kind, pub, cls)
+
+    def create_subscription(
+        self,
+        topic: str,
+        kind: MessageKind,
+        callback: Callable[[Any], None],
+        *,
+        qos: QoS = DEFAULT_QOS,
+    ) -> _Subscription:
+        cls = message_class(kind)
+
+        def on_message(msg: Any) -> None:
+            callback(to_neutral(kind, msg))
+
+        sub = self.node.create_subscription(cls, topic, self._track(on_message), ros_qos(qos))
+        return _Subscription(str(sub.topic_name), sub)
+
+    def create_timer(self, period_s: float, callback: Callable[[], None]) -> Any:
+        if isinstance(period_s, bool) or not period_s > 0:
+            raise MiddlewareError(f"timer period must be a number > 0 s, got {period_s!r}")
+        return self.node.create_timer(float(period_s), self._track(callback))
+
+    def spin_once(self, timeout_s: float | None = 0.0) -> bool:
+        self._ran = False
+        if timeout_s is None:
+            rclpy.spin_once(self.node)
+        else:
+            rclpy.spin_once(self.node, timeout_sec=timeout_s)
+        return self._ran
+
+    def spin(self) -> None:
+        # the demos' try/except-pass around rclpy.spin(node)
+        with contextlib.suppress(KeyboardInterrupt, ExternalShutdownException):
+            rclpy.spin(self.node)
+
+    def ok(self) -> bool:
+        return not self._closed and rclpy.ok()
+
+    def shutdown(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        self.node.destroy_node()
+        if self._owns_init:
+            rclpy.try_shutdown()
+
+    def _parameter_values(self, cls: type) -> dict[str, Any]:
+        """Declare one ROS parameter per config field and read them back."""
+        config_mod.declare_parameters(self.node, cls)
+        node = self.node
+        params: Any = config_mod.from_parameters(cls, lambda name: node.get_parameter(name).value)
+        return config_mod.to_dict(params)

@@ -1,0 +1,22 @@
+"""Suite-wide settings: no test talks to anything but loopback, nor downloads weights."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from remobot_ros.middleware.loopback import loopback_env
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _loopback_only_and_offline():
+    """Pin Cyclone DDS to ``lo`` (multicast off, peer 127.0.0.1, a per-run domain) for this
+    process and every child it starts, and keep Hugging Face offline."""
+    saved = dict(os.environ)
+    os.environ.update(loopback_env())
+    os.environ["HF_HUB_OFFLINE"] = "1"
+    os.environ.setdefault("MPLBACKEND", "Agg")
+    yield
+    os.environ.clear()
+    os.environ.update(saved)
