@@ -23,7 +23,7 @@ EXTRAS = {
     "sim": ["pybullet>=3.2.6"],
     "dds": ["cyclonedds>=11,<12"],
     "plots": ["matplotlib>=3.8", "imageio>=2.31"],
-    "spot": ["bosdyn-client>=4.0"],
+    "spot": ["bosdyn-client>=5.2,<6"],
     "dev": [
         "pytest>=8",
         "hypothesis>=6",
@@ -35,7 +35,7 @@ EXTRAS = {
         "colcon-python-setup-py",
     ],
 }
-EXTRAS["all"] = sorted({d for k, deps in EXTRAS.items() if k != "spot" for d in deps})
+EXTRAS["all"] = sorted({d for deps in EXTRAS.values() for d in deps})
 
 setup(
     name=PACKAGE,

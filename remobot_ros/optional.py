@@ -24,6 +24,7 @@ EXTRAS: dict[str, tuple[str, str]] = {
     "imageio": ("plots", "imageio"),
     "PIL": ("plots", "pillow"),
     "bosdyn.client": ("spot", "bosdyn-client"),
+    "bosdyn": ("spot", "bosdyn-client"),  # require() looks up the top-level package name
 }
 
 

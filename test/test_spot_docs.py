@@ -1,0 +1,34 @@
+"""docs/spot.md stays in step with the executor's config and flags."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from remobot_ros import config as config_mod
+from remobot_ros.nodes.params import docs_with_tables
+from remobot_ros.nodes.runtime import build_parser
+from remobot_ros.spot import SpotConfig
+
+DOC = Path(__file__).resolve().parents[1] / "docs" / "spot.md"
+
+
+def test_parameter_table_matches_the_config():
+    text = DOC.read_text(encoding="utf-8")
+    assert "<!-- params:spot_executor -->" in text
+    regenerated = docs_with_tables(text, {"spot_executor": SpotConfig})
+    assert regenerated == text, (
+        "docs/spot.md is stale: regenerate its table with "
+        "remobot_ros.nodes.params.docs_with_tables(text, {'spot_executor': SpotConfig})"
+    )
+    for field in config_mod.fields(SpotConfig):
+        assert f"| `{field.name}` |" in text
+
+
+def test_every_flag_the_doc_mentions_exists():
+    parser = build_parser(node_name="spot_executor", description="", config_cls=SpotConfig)
+    known = {opt for action in parser._actions for opt in action.option_strings}
+    mentioned = set(re.findall(r"(--[a-z][a-z0-9-]+)", DOC.read_text(encoding="utf-8")))
+    mentioned -= {"--ros-args", "--packages-select", "--system-site-packages", "--help", "--once"}
+    assert mentioned, "the doc names no flags?"
+    assert mentioned <= known, f"docs/spot.md names unknown flags: {sorted(mentioned - known)}"
