@@ -51,3 +51,7 @@ class MiddlewareError(RemobotError, RuntimeError):
 
 class PolicyError(RemobotError, RuntimeError):
     """A policy is used out of order (e.g. asked to explain before any decision)."""
+
+
+class EvaluationError(RemobotError):
+    """An evaluation could not finish (e.g. a worker process died); finished trials are kept."""
