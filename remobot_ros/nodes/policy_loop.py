@@ -89,6 +89,7 @@ class Decision:
     primitive: Primitive
     frame_stamp_ns: int
     feature: np.ndarray  # (D,) float32
+    frame: np.ndarray | None = None  # (H, W, 3) uint8, the frame decided on
 
 
 class PolicyLoop:
@@ -182,6 +183,9 @@ class PolicyLoop:
         if self.phase is not Phase.READY:
             self.skipped_frames += 1
             return None
+        if stamp_ns <= self._floor_ns:  # the frame decided on last (a resend), or older
+            self.skipped_frames += 1
+            return self._decide_on_held(now_ns)
         if stamp_ns <= self._accept_after_ns:
             self.skipped_frames += 1
             self._hold(rgb, stamp_ns)
@@ -196,9 +200,9 @@ class PolicyLoop:
 
     def _hold(self, rgb: np.ndarray, stamp_ns: int) -> None:
         """Keep a stale-stamped frame that arrived while READY for the safety net."""
-        if self.phase is Phase.READY and stamp_ns > self._floor_ns:
-            if self._held is None or stamp_ns >= self._held[1]:
-                self._held = (rgb, stamp_ns)
+        newest = self._held is None or stamp_ns >= self._held[1]
+        if self.phase is Phase.READY and stamp_ns > self._floor_ns and newest:
+            self._held = (rgb, stamp_ns)
 
     def _decide_on_held(self, now_ns: int) -> Decision | None:
         if self._held is None or self._ready_since_ns is None:
@@ -225,7 +229,11 @@ class PolicyLoop:
         self._held = None
         self._ack_warned = False
         return Decision(
-            step=self.steps, primitive=primitive, frame_stamp_ns=stamp_ns, feature=feature
+            step=self.steps,
+            primitive=primitive,
+            frame_stamp_ns=stamp_ns,
+            feature=feature,
+            frame=rgb,
         )
 
     def _limit_reached(self) -> bool:

@@ -1,0 +1,279 @@
+"""``policy_node``: ReMoBot on the body camera (``ros2 run remobot_ros policy_node``).
+
+Subscribes ``body_camera/image``, ``remobot/executed``, ``remobot/reset`` and
+``remobot/episode``; publishes one primitive name per decision on ``remobot/command``
+(and, with ``debug_image``, ``remobot/debug_image``). The step protocol is
+:class:`~remobot_ros.nodes.policy_loop.PolicyLoop`; this module loads the parts
+(encoder, retrieval dataset, policy) and is the glue.
+
+Bad images (an unknown encoding, a short buffer) are logged and skipped. A reset
+request starts a new history; an episode status with ``done`` stops deciding until
+the next reset. Each decision's explanation is logged at debug level.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from msg_adapters import image_from_rgb, image_to_rgb
+from remobot_ros.errors import ConfigError, DatasetError, RemobotError
+from remobot_ros.middleware import (
+    DEFAULT_QOS,
+    SENSOR_DATA_QOS,
+    Context,
+    Header,
+    Image,
+    String,
+    Time,
+)
+from remobot_ros.nodes.episode import EPISODE_QOS, EpisodeStatus
+from remobot_ros.nodes.policy_loop import Decision, PolicyLoop, PolicyNodeConfig
+from remobot_ros.nodes.runtime import run_node
+from remobot_ros.topics import (
+    COMMAND_TOPIC,
+    DEBUG_IMAGE_TOPIC,
+    EPISODE_TOPIC,
+    EXECUTED_TOPIC,
+    IMAGE_TOPIC,
+    RESET_TOPIC,
+)
+
+NODE_NAME = "policy_node"
+#: the repository root (where ``bags/`` is in a checkout)
+REPO_ROOT = Path(__file__).resolve().parents[2]
+#: period of the protocol's timer (acknowledgement timeout, settle mode)
+POLL_PERIOD_S = 0.05
+
+
+def bags_dir(root: str, task: str) -> Path:
+    """``<root>/<task>``; a relative ``root`` is tried in the working directory, then in
+    the repository (so ``bags`` finds the shipped demonstrations from anywhere).
+
+    Raises:
+        DatasetError: neither exists.
+    """
+    base = Path(root).expanduser()
+    candidates = [base / task] if base.is_absolute() else [base / task, REPO_ROOT / base / task]
+    for path in candidates:
+        if path.is_dir():
+            return path
+    raise DatasetError(
+        f"no demonstrations for task {task!r}: looked in "
+        f"{', '.join(str(p) for p in candidates)}; pass --dataset (a .npz or a bag folder) "
+        f"or --bags (the folder holding <task>/), or record some with `remobot sim "
+        f"record-demos --task {task} --out <bags>/{task}`"
+    )
+
+
+@dataclass
+class PolicyParts:
+    """What a policy node runs: the encoder, the dataset, the policy, and the bag folder
+    of the dataset's demonstrations (for the debug view; None if unknown)."""
+
+    encoder: Any
+    dataset: Any
+    policy: Any
+    bag_dir: Path | None
+
+
+def make_encoder(config: PolicyNodeConfig) -> Any:
+    from remobot_ros.encoders import get_encoder
+
+    if config.encoder.startswith("dinov2"):
+        return get_encoder(config.encoder, path=config.weights or None, offline=config.offline)
+    return get_encoder(config.encoder)
+
+
+def load_parts(
+    config: PolicyNodeConfig, *, encoder: Any = None, progress: bool = False
+) -> PolicyParts:
+    """Load (or build) the retrieval dataset, the encoder and the policy of ``config``.
+
+    ``dataset`` may be a ``.npz`` written by the dataset builder, a folder of bags
+    (built and cached on first use), or empty: the shipped bags of ``task``.
+
+    Raises:
+        ConfigError: an unknown method, or K/L out of range.
+        DatasetError: no dataset, or one made with another encoder.
+    """
+    from remobot_ros.bags import load_or_build_dataset
+    from remobot_ros.retrieval import VARIANTS, ReMoBotPolicy, RetrievalDataset
+
+    if config.method not in VARIANTS:
+        raise ConfigError(
+            f"unknown method {config.method!r}: expected one of {', '.join(VARIANTS)}"
+        )
+    encoder = make_encoder(config) if encoder is None else encoder
+    source = Path(config.dataset).expanduser() if config.dataset else None
+    if source is not None and source.suffix == ".npz":
+        dataset = RetrievalDataset.load(source)
+        bag_dir: Path | None = source.parent
+        if dataset.encoder_id != encoder.id:
+            raise DatasetError(
+                f"dataset {str(source)!r} was built with encoder {dataset.encoder_id!r}, "
+                f"but the node uses {encoder.id!r}: pass --encoder or rebuild the dataset"
+            )
+    else:
+        bag_dir = bags_dir(config.bags, config.task) if source is None else source
+        if not bag_dir.is_dir():
+            raise DatasetError(f"dataset {str(bag_dir)!r} is neither a .npz file nor a folder")
+        dataset = load_or_build_dataset(bag_dir, encoder=encoder, progress=progress)
+    policy = ReMoBotPolicy(dataset, k=config.k, l=config.l, **VARIANTS[config.method])
+    return PolicyParts(encoder=encoder, dataset=dataset, policy=policy, bag_dir=bag_dir)
+
+
+class PolicyNode:
+    """The policy node's entities around a :class:`PolicyLoop`.
+
+    Args:
+        ctx: the node's middleware context.
+        config: the node settings.
+        parts: preloaded parts (tests, the demo); default: :func:`load_parts`.
+    """
+
+    def __init__(
+        self, ctx: Context, config: PolicyNodeConfig, *, parts: PolicyParts | None = None
+    ) -> None:
+        self.ctx = ctx
+        self.config = config
+        self.log = ctx.logger
+        # publisher first: discovery runs while the dataset loads
+        self.command_pub = ctx.create_publisher(COMMAND_TOPIC, "string", qos=DEFAULT_QOS)
+        self.debug_pub = (
+            ctx.create_publisher(DEBUG_IMAGE_TOPIC, "image", qos=SENSOR_DATA_QOS)
+            if config.debug_image
+            else None
+        )
+        self.parts = load_parts(config) if parts is None else parts
+        self.loop = PolicyLoop(encoder=self.parts.encoder, policy=self.parts.policy, config=config)
+        self.last_decision: Decision | None = None
+        self.bad_images = 0
+        self._episode = -1  # newest episode index seen on remobot/episode
+        self._warned: set[str] = set()
+        self._frames = None
+        if config.debug_image:
+            from remobot_ros.nodes.debug_view import DemoFrames
+
+            self._frames = DemoFrames(
+                self.parts.bag_dir, self.parts.dataset.provenance.get("episode_bags", [])
+            )
+        ctx.create_subscription(IMAGE_TOPIC, "image", self.on_image, qos=SENSOR_DATA_QOS)
+        ctx.create_subscription(EXECUTED_TOPIC, "string", self.on_executed, qos=DEFAULT_QOS)
+        ctx.create_subscription(RESET_TOPIC, "string", self.on_reset, qos=DEFAULT_QOS)
+        ctx.create_subscription(EPISODE_TOPIC, "string", self.on_episode, qos=EPISODE_QOS)
+        ctx.create_timer(POLL_PERIOD_S, self.on_timer)
+        ds = self.parts.dataset
+        self.log.info(
+            f"{NODE_NAME} ready: {ds.num_states} states from {ds.num_episodes} demonstrations, "
+            f"encoder {self.parts.encoder.id}, method {config.method} "
+            f"(K={config.k}, L={config.l}), max_steps {config.max_steps or 'none'}"
+        )
+
+    @property
+    def done(self) -> bool:
+        return self.loop.done
+
+    # -- callbacks ------------------------------------------------------------------
+    def on_image(self, msg: Image) -> None:
+        try:
+            rgb = image_to_rgb(msg)
+            stamp_ns = msg.header.stamp.to_ns()
+            decision = self.loop.on_frame(rgb, stamp_ns, self.ctx.now_ns())
+        except RemobotError as exc:
+            self.bad_images += 1
+            self._warn_once(f"skipped a bad image ({self.bad_images} so far): {exc}")
+            return
+        if decision is not None:
+            self._act(decision)
+
+    def on_executed(self, msg: String) -> None:
+        self.loop.on_executed(None, self.ctx.now_ns())
+        if self.loop.done and self.config.max_steps and self.loop.steps >= self.config.max_steps:
+            self.log.info(f"max_steps ({self.config.max_steps}) reached: no more decisions")
+
+    def on_reset(self, msg: String) -> None:
+        self.loop.reset(self.ctx.now_ns())
+        self.last_decision = None
+        self.log.info("reset: new episode, empty history")
+
+    def on_episode(self, msg: String) -> None:
+        try:
+            status = EpisodeStatus.from_json(msg.data)
+        except ConfigError as exc:
+            self._warn_once(f"ignored an episode status: {exc}")
+            return
+        if status.episode < self._episode:
+            return  # an older episode's status, delivered late
+        self._episode = status.episode
+        if status.done and not self.loop.done:
+            self.loop.stop()
+            self.log.info(
+                f"episode {status.episode} done at step {status.step}: "
+                f"{'success' if status.success else 'no success'} ({status.stages_text()}); "
+                "waiting for remobot/reset"
+            )
+
+    def on_timer(self) -> None:
+        decision = self.loop.poll(self.ctx.now_ns())
+        if decision is not None:
+            self._act(decision)
+
+    def close(self) -> None:
+        """Nothing to release beyond the context's entities."""
+
+    # -- internals ------------------------------------------------------------------
+    def _act(self, decision: Decision) -> None:
+        self.last_decision = decision
+        self.command_pub.publish(String(data=decision.primitive.wire_name))
+        explanation = self.parts.policy.explain()
+        self.log.info(
+            f"decision {decision.step}: {decision.primitive.wire_name} "
+            f"(demonstration {explanation.episode}, step {explanation.step})"
+        )
+        self.log.debug(explanation.format())
+        if self.debug_pub is not None and decision.frame is not None:
+            self._publish_debug(decision.frame, decision, explanation)
+
+    def _publish_debug(self, rgb: np.ndarray, decision: Decision, explanation: Any) -> None:
+        from remobot_ros.nodes.debug_view import compose_debug_view
+
+        assert self._frames is not None
+        assert self.debug_pub is not None
+        retrieved = self._frames.frame(explanation.episode, explanation.step)
+        lines = [
+            f"decision {decision.step}: {decision.primitive.wire_name}",
+            f"left: now; right: demonstration {explanation.episode}, step {explanation.step} "
+            f"[{explanation.variant}]",
+        ]
+        view = compose_debug_view(np.asarray(rgb), retrieved, lines)
+        header = Header(stamp=Time.from_ns(decision.frame_stamp_ns), frame_id="debug")
+        self.debug_pub.publish(image_from_rgb(view, Image, header=header))
+
+    def _warn_once(self, text: str) -> None:
+        """Warn the first time a kind of problem happens, then log at debug level."""
+        key = text.split(":", 1)[-1][:60]
+        if key in self._warned:
+            self.log.debug(text)
+        else:
+            self._warned.add(key)
+            self.log.warning(text)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return run_node(
+        node_name=NODE_NAME,
+        description=__doc__ or "",
+        config_cls=PolicyNodeConfig,
+        make_node=PolicyNode,
+        argv=argv,
+    )
+
+
+if __name__ == "__main__":
+    sys.exit(main())

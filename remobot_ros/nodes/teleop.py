@@ -1,0 +1,198 @@
+"""``teleop``: drive the robot from a terminal, one primitive per key.
+
+``ros2 run remobot_ros teleop`` (in a terminal of its own).
+
+Publishes ``remobot/command`` (primitives), ``remobot/reset`` and ``remobot/recorder``
+(start, stop, success, failure for the recorder node); subscribes ``remobot/executed``
+(lockstep: one move at a time) and ``remobot/episode`` (the status line). The key
+map is printed at start (:func:`~remobot_ros.nodes.teleop_core.help_text`). In a
+terminal, keys are read raw (termios, no Enter needed); otherwise, or with
+``--input lines``, stdin is read line by line (see :mod:`~remobot_ros.nodes.teleop_core`).
+Launched from ``ros2 launch``, teleop needs its own terminal (the launch file
+starts it with ``xterm -e``).
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any, TextIO
+
+from remobot_ros.errors import ConfigError, RemobotError
+from remobot_ros.middleware import DEFAULT_QOS, Context, String
+from remobot_ros.nodes.episode import EPISODE_QOS, EpisodeStatus
+from remobot_ros.nodes.runtime import run_node
+from remobot_ros.nodes.teleop_core import Action, TeleopConfig, TeleopCore, help_text
+from remobot_ros.topics import (
+    COMMAND_TOPIC,
+    EPISODE_TOPIC,
+    EXECUTED_TOPIC,
+    RECORDER_TOPIC,
+    RESET_TOPIC,
+)
+
+NODE_NAME = "teleop"
+#: how often stdin is polled
+POLL_PERIOD_S = 0.02
+
+
+class KeyReader:
+    """Non-blocking reads from a file descriptor: raw keys (a terminal) or whole lines.
+
+    In tty mode the terminal is put in cbreak mode (keys without Enter, no echo) and
+    restored by :meth:`close`.
+    """
+
+    def __init__(self, fd: int, *, raw: bool) -> None:
+        self.fd = fd
+        self.raw = raw
+        self.eof = False
+        self._buffer = b""
+        self._saved: Any = None
+        if raw:
+            import termios
+            import tty
+
+            self._saved = termios.tcgetattr(fd)
+            tty.setcbreak(fd)
+
+    def _fill(self) -> None:
+        while not self.eof and select.select([self.fd], [], [], 0)[0]:
+            chunk = os.read(self.fd, 1024)
+            if not chunk:
+                self.eof = True
+            self._buffer += chunk
+            if len(chunk) < 1024:
+                break
+
+    def read_keys(self) -> list[str]:
+        """The keys typed since the last call (tty mode)."""
+        self._fill()
+        text, self._buffer = self._buffer.decode(errors="replace"), b""
+        return list(text)
+
+    def line(self) -> str | None:
+        """The next complete line (without its newline), or None; at EOF the rest."""
+        self._fill()
+        if b"\n" in self._buffer:
+            line, self._buffer = self._buffer.split(b"\n", 1)
+            return line.decode(errors="replace")
+        if self.eof and self._buffer:
+            line, self._buffer = self._buffer, b""
+            return line.decode(errors="replace")
+        return None
+
+    def close(self) -> None:
+        if self._saved is not None:
+            import termios
+
+            termios.tcsetattr(self.fd, termios.TCSADRAIN, self._saved)
+            self._saved = None
+
+
+class TeleopNode:
+    """Publishers and the stdin poller around a :class:`TeleopCore`.
+
+    Args:
+        ctx: the node's context.
+        config: the teleop settings.
+        stdin: where keys come from (default ``sys.stdin``); ``out``: where the key map
+            and status lines go (default ``sys.stdout``).
+    """
+
+    def __init__(
+        self,
+        ctx: Context,
+        config: TeleopConfig,
+        *,
+        stdin: TextIO | None = None,
+        out: TextIO | None = None,
+    ) -> None:
+        self.ctx = ctx
+        self.log = ctx.logger
+        self.core = TeleopCore(config)
+        self.out = out if out is not None else sys.stdout
+        stdin = stdin if stdin is not None else sys.stdin
+        raw = config.input == "tty" or (config.input == "auto" and stdin.isatty())
+        self.reader = KeyReader(stdin.fileno(), raw=raw)
+        self.sent: list[Action] = []
+        self.command_pub = ctx.create_publisher(COMMAND_TOPIC, "string", qos=DEFAULT_QOS)
+        self.reset_pub = ctx.create_publisher(RESET_TOPIC, "string", qos=DEFAULT_QOS)
+        self.recorder_pub = ctx.create_publisher(RECORDER_TOPIC, "string", qos=DEFAULT_QOS)
+        ctx.create_subscription(EXECUTED_TOPIC, "string", self.on_executed, qos=DEFAULT_QOS)
+        ctx.create_subscription(EPISODE_TOPIC, "string", self.on_episode, qos=EPISODE_QOS)
+        ctx.create_timer(POLL_PERIOD_S, self.on_timer)
+        self._print(help_text())
+
+    def on_executed(self, msg: String) -> None:
+        self.core.on_executed()
+
+    def on_episode(self, msg: String) -> None:
+        try:
+            status = EpisodeStatus.from_json(msg.data)
+        except ConfigError:
+            return
+        what = status.primitive or "reset"
+        end = (" SUCCESS" if status.success else " done") if status.done else ""
+        self._print(f"[step {status.step}/{status.max_steps}] {what}: {status.stages_text()}{end}")
+
+    def on_timer(self) -> None:
+        now = time.monotonic()
+        if self.core.poll(now):
+            self.log.warning("no remobot/executed for the last move: taking keys again")
+        if self.reader.raw:
+            for key in self.reader.read_keys():
+                self._apply(self.core.on_key(key, now))
+            return
+        while not self.core.busy:
+            line = self.reader.line()
+            if line is None:
+                break
+            try:
+                self._apply(self.core.on_line(line, now))
+            except RemobotError as exc:
+                self.log.warning(str(exc))
+        if self.reader.eof and not self.core.busy and self.core.config.quit_at_eof:
+            self._apply(Action("quit"))
+
+    def close(self) -> None:
+        self.reader.close()
+
+    def _apply(self, action: Action | None) -> None:
+        if action is None or not self.ctx.ok():
+            return
+        if action.kind == "command":
+            self.command_pub.publish(String(data=action.value))
+        elif action.kind == "reset":
+            self.reset_pub.publish(String(data=action.value))
+        elif action.kind == "record":
+            self.recorder_pub.publish(String(data=action.value))
+        elif action.kind == "help":
+            self._print(help_text())
+        elif action.kind == "quit":
+            self.reader.close()
+            self.ctx.shutdown()
+            return
+        self.sent.append(action)
+
+    def _print(self, text: str) -> None:
+        newline = "\r\n" if self.reader.raw else "\n"
+        self.out.write(text.replace("\n", newline) + newline)
+        self.out.flush()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return run_node(
+        node_name=NODE_NAME,
+        description=__doc__ or "",
+        config_cls=TeleopConfig,
+        make_node=TeleopNode,
+        argv=argv,
+    )
+
+
+if __name__ == "__main__":
+    sys.exit(main())

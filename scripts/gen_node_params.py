@@ -1,0 +1,41 @@
+"""Regenerate config/<node>.yaml and the parameter tables of docs/nodes.md from the nodes'
+config dataclasses. Usage: python scripts/gen_node_params.py  (from the repository root)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from remobot_ros.nodes.params import docs_with_tables, parameter_yaml
+from remobot_ros.nodes.policy_loop import PolicyNodeConfig
+from remobot_ros.nodes.recorder_core import RecorderConfig
+from remobot_ros.nodes.teleop_core import TeleopConfig
+from sim_bridge.bridge_core import BridgeConfig
+
+#: node (executable) name -> its config dataclass
+NODE_CONFIGS: dict[str, type] = {
+    "policy_node": PolicyNodeConfig,
+    "sim_bridge": BridgeConfig,
+    "teleop": TeleopConfig,
+    "recorder": RecorderConfig,
+}
+
+
+def write(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text, encoding="utf-8")
+    tmp.replace(path)
+
+
+def main() -> int:
+    root = Path(__file__).resolve().parents[1]
+    for node, cls in NODE_CONFIGS.items():
+        write(root / "config" / f"{node}.yaml", parameter_yaml(node, cls))
+    docs = root / "docs" / "nodes.md"
+    if docs.is_file():
+        write(docs, docs_with_tables(docs.read_text(encoding="utf-8"), NODE_CONFIGS))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,191 @@
+"""``sim_bridge``: the PyBullet Spot stand-in as a node (``ros2 run remobot_ros sim_bridge``).
+
+Subscribes ``remobot/command`` (a primitive name per message) and ``remobot/reset``;
+publishes ``body_camera/image``, ``remobot/executed`` and ``remobot/episode`` (JSON
+status), and with ``external_view`` the third-person ``sim/external_camera/image``.
+The logic is :class:`sim_bridge.bridge_core.BridgeCore`; this module is the glue.
+
+Lockstep (default): after each completed primitive the bridge publishes
+``remobot/executed``, then exactly one freshly rendered frame stamped after it, then the
+status. While idle it resends that same frame (same stamp and pixels) every
+``republish_s``, so a subscriber that joined late or lost a best-effort sample still
+gets it, and the policy's step protocol is unaffected (the stamp is not newer).
+Without lockstep the newest frame is republished with a new stamp at
+``frame_rate_hz`` (the simulated world is at rest between primitives).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from msg_adapters import rgb_to_image_fields
+from remobot_ros.errors import ConfigError
+from remobot_ros.middleware import DEFAULT_QOS, Context, Header, Image, QoS, String, Time
+from remobot_ros.nodes.episode import EPISODE_QOS
+from remobot_ros.nodes.runtime import run_node
+from remobot_ros.topics import (
+    COMMAND_TOPIC,
+    EPISODE_TOPIC,
+    EXECUTED_TOPIC,
+    EXTERNAL_IMAGE_TOPIC,
+    IMAGE_TOPIC,
+    RESET_TOPIC,
+)
+from sim_bridge.bridge_core import BridgeConfig, BridgeCore, Outcome
+
+NODE_NAME = "sim_bridge"
+#: camera images: reliable (best-effort subscribers match too), shallow queue
+CAMERA_QOS = QoS(reliable=True, depth=2)
+
+
+def make_env_for(config: BridgeConfig) -> Any:
+    """The simulator environment of ``config`` (imports pybullet)."""
+    from sim_bridge.config import SimConfig
+    from sim_bridge.env import make_env
+
+    sim = SimConfig(image_width=config.image_width, image_height=config.image_height)
+    return make_env(config.task, config.variation, sim)
+
+
+class BridgeNode:
+    """The bridge's publishers, subscriptions and timer around a :class:`BridgeCore`.
+
+    Args:
+        ctx: the node's middleware context.
+        config: the bridge settings.
+        env: the simulator (default: :func:`make_env_for`); tests pass a fake one.
+    """
+
+    def __init__(self, ctx: Context, config: BridgeConfig, *, env: Any = None) -> None:
+        self.ctx = ctx
+        self.config = config
+        self.log = ctx.logger
+        self.core = BridgeCore(make_env_for(config) if env is None else env, config)
+        self.image_pub = ctx.create_publisher(IMAGE_TOPIC, "image", qos=CAMERA_QOS)
+        self.executed_pub = ctx.create_publisher(EXECUTED_TOPIC, "string", qos=DEFAULT_QOS)
+        self.episode_pub = ctx.create_publisher(EPISODE_TOPIC, "string", qos=EPISODE_QOS)
+        self.external_pub = (
+            ctx.create_publisher(EXTERNAL_IMAGE_TOPIC, "image", qos=CAMERA_QOS)
+            if config.external_view
+            else None
+        )
+        self.frames_published = 0
+        self._last_image: Image | None = None
+        self._last_external: Image | None = None
+        self._last_sent = time.monotonic()
+        ctx.create_subscription(COMMAND_TOPIC, "string", self.on_command, qos=DEFAULT_QOS)
+        ctx.create_subscription(RESET_TOPIC, "string", self.on_reset, qos=DEFAULT_QOS)
+        if config.lockstep:
+            if config.republish_s > 0:
+                ctx.create_timer(min(0.25, config.republish_s), self.on_republish_timer)
+        else:
+            ctx.create_timer(1.0 / config.frame_rate_hz, self.on_stream_timer)
+        self._publish(self.core.reset())
+        self.log.info(
+            f"{NODE_NAME} ready: task {config.task}, variation {config.variation}, "
+            f"seed {self.core.status.seed}, {'lockstep' if config.lockstep else 'streaming'}"
+        )
+
+    # -- callbacks ------------------------------------------------------------------
+    def on_command(self, msg: String) -> None:
+        outcome = self.core.execute(msg.data)
+        if outcome.rejected is not None:
+            self.log.warning(f"rejected command {msg.data!r}: {outcome.rejected}")
+            self.episode_pub.publish(String(data=outcome.status.to_json()))
+            return
+        self._publish(outcome)
+        status = outcome.status
+        line = f"step {status.step}/{status.max_steps} {status.primitive}: {status.stages_text()}"
+        if status.noop:
+            line += f" (no effect: {status.noop_reason})"
+        self.log.info(line)
+        if status.done:
+            self.log.info(
+                f"episode {status.episode} (seed {status.seed}) done after {status.step} "
+                f"steps: {'success' if status.success else 'no success'}"
+            )
+
+    def on_reset(self, msg: String) -> None:
+        try:
+            outcome = self.core.reset_request(msg.data)
+        except ConfigError as exc:
+            self.log.warning(f"ignored reset request: {exc}")
+            return
+        self.log.info(f"reset: episode {outcome.status.episode}, seed {outcome.status.seed}")
+        self._publish(outcome)
+
+    def on_republish_timer(self) -> None:
+        if time.monotonic() - self._last_sent >= self.config.republish_s:
+            self._resend()
+
+    def on_stream_timer(self) -> None:
+        if self._last_image is not None:  # a new message: published ones are never mutated
+            header = Header(stamp=Time.from_ns(self.ctx.now_ns()), frame_id=self.config.frame_id)
+            self._last_image = dataclasses.replace(self._last_image, header=header)
+            if self._last_external is not None:
+                self._last_external = dataclasses.replace(self._last_external, header=header)
+            self._resend()
+
+    def close(self) -> None:
+        """Nothing to flush; the simulator is closed with the process."""
+        close = getattr(self.core.env, "close", None)
+        if close is not None:
+            close()
+
+    # -- publishing -----------------------------------------------------------------
+    def _image(self, rgb: np.ndarray, stamp_ns: int) -> Image:
+        fields = rgb_to_image_fields(rgb, self.config.encoding)
+        return Image(
+            header=Header(stamp=Time.from_ns(stamp_ns), frame_id=self.config.frame_id), **fields
+        )
+
+    def _publish(self, outcome: Outcome) -> None:
+        """Executed (if any), then the status, then the fresh frame stamped after both.
+
+        The third-person view is rendered first, so that nothing slow happens between
+        the acknowledgement and the frame's stamp (see the step protocol).
+        """
+        external = None
+        if outcome.frame is not None and self.external_pub is not None:
+            external = self.core.external_view()
+        if outcome.executed is not None:
+            self.executed_pub.publish(String(data=outcome.executed.wire_name))
+        if outcome.frame is not None:
+            stamp_ns = self.ctx.now_ns()
+            self._last_image = self._image(outcome.frame, stamp_ns)
+            self._last_external = None if external is None else self._image(external, stamp_ns)
+            outcome.status.frame_stamp_ns = stamp_ns
+        # the status before the frame: a policy learns that the episode is done before
+        # it sees the frame it would decide on
+        self.episode_pub.publish(String(data=outcome.status.to_json()))
+        if outcome.frame is not None:
+            self._resend()
+
+    def _resend(self) -> None:
+        if self._last_image is None:
+            return
+        self.image_pub.publish(self._last_image)
+        self.frames_published += 1
+        if self.external_pub is not None and self._last_external is not None:
+            self.external_pub.publish(self._last_external)
+        self._last_sent = time.monotonic()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return run_node(
+        node_name=NODE_NAME,
+        description=__doc__ or "",
+        config_cls=BridgeConfig,
+        make_node=BridgeNode,
+        argv=argv,
+    )
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,321 @@
+"""Acceptance: a Table Uncover episode end to end with the shipped demonstrations.
+
+* in-process: ``remobot demo`` (sim bridge + policy node on the inproc bus) succeeds and
+  writes its GIF and result;
+* over DDS: ``sim_bridge`` and ``policy_node`` as two OS processes on Cyclone DDS,
+  loopback only, random domain, complete the episode (watched from this process);
+* interop: a plain cyclonedds program (its own IdlStruct types, no project code) sends
+  commands on ``rt/remobot/command`` and receives ``sensor_msgs::msg::dds_::Image_``
+  from the bridge; an unknown command is rejected (never acknowledged).
+
+The episode's seed is that of a shipped demonstration: the simulator is deterministic,
+so the policy must replay it step for step to success; a difference means a frame was
+stale, lost or decided on twice. Without shipped bags (a checkout where they are not made yet) two
+demonstrations are recorded with the scripted expert, once, into pytest's cache.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image as PilImage
+
+from remobot_ros.bags import find_bags, read_demonstration, read_facts
+from remobot_ros.primitives import Primitive
+from remobot_ros.topics import CAMERA_HEIGHT, CAMERA_WIDTH
+
+pytest.importorskip("pybullet")
+
+TASK = "table_uncover"
+ROOT = Path(__file__).resolve().parents[1]
+EPISODE_TIMEOUT_S = 150.0
+
+
+def _sim_digest() -> str:
+    digest = hashlib.sha256()
+    for path in sorted((ROOT / "sim_bridge").rglob("*.py")):
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def _record_expert_demos(folder: Path, seeds: list[int]) -> None:
+    from remobot_ros.bags import DemoWriter, EpisodeFacts
+    from sim_bridge.env import make_env
+    from sim_bridge.experts import make_expert
+
+    env, expert = make_env(TASK), make_expert(TASK)
+    for seed in seeds:
+        obs, info = env.reset(seed=seed)
+        expert.reset(env)
+        stamp = 1_700_000_000_000_000_000
+        facts = EpisodeFacts(task=TASK, seed=seed, source="scripted")
+        with DemoWriter(folder / f"{TASK}_{seed:03d}", facts=facts) as writer:
+            done = False
+            while not done:
+                writer.write_image(obs, stamp)
+                primitive = expert.act(env)
+                writer.write_command(primitive, stamp + 10_000_000)
+                obs, _, terminated, truncated, info = env.step(primitive)
+                writer.write_executed(primitive, stamp + 400_000_000)
+                stamp += 500_000_000
+                done = terminated or truncated
+            writer.write_image(obs, stamp)
+            writer.set_success(bool(info["success"]))
+
+
+@pytest.fixture(scope="module")
+def demos(request) -> Path:
+    """The folder of Table Uncover demonstrations: the shipped one when it has bags."""
+    shipped = ROOT / "bags" / TASK
+    if shipped.is_dir() and find_bags(shipped):
+        return shipped
+    cache = request.config.cache.mkdir(f"nodes_e2e_{_sim_digest()}")
+    folder = cache / TASK
+    if not (folder.is_dir() and len(find_bags(folder)) == 2):
+        folder.mkdir(exist_ok=True)
+        for stale in folder.iterdir():
+            import shutil
+
+            shutil.rmtree(stale)
+        _record_expert_demos(folder, [0, 1])
+    return folder
+
+
+@pytest.fixture(scope="module")
+def replayed(demos: Path) -> tuple[int, list[str]]:
+    """(seed, primitive names) of a successful demonstration in the folder."""
+    for bag in find_bags(demos):
+        facts, status = read_facts(bag)
+        if facts is not None and facts.success and status == "complete":
+            actions = read_demonstration(bag).actions
+            return facts.seed, [Primitive(int(a)).wire_name for a in actions]
+    pytest.fail(f"no successful demonstration in {demos}")
+
+
+@pytest.fixture(scope="module")
+def seed(replayed) -> int:
+    return replayed[0]
+
+
+@pytest.fixture(scope="module")
+def built(demos: Path) -> Path:
+    """Build (or validate) the dataset cache once, so node processes start fast."""
+    from remobot_ros.nodes.policy_loop import PolicyNodeConfig
+    from remobot_ros.nodes.policy_node import load_parts
+
+    load_parts(PolicyNodeConfig(dataset=str(demos)))
+    return demos
+
+
+def _demo_config(demos: Path, **options):
+    from remobot_ros.cli.demo import DemoConfig
+
+    return DemoConfig(task=TASK, bags=str(demos.parent), **options)
+
+
+def test_in_process_episode_succeeds_and_writes_the_gif(built, seed, replayed, tmp_path):
+    from remobot_ros.cli.demo import run_demo
+
+    result = run_demo(_demo_config(built, seed=seed, out=str(tmp_path)))
+    assert result["done"], result
+    assert result["success"], result
+    assert result["stages"] == {"approach": True, "grasp": True, "uncover": True}
+    assert result["actions"] == replayed[1]  # the demonstration, replayed step for step
+    saved = json.loads((tmp_path / "result.json").read_text())
+    assert saved["success"]
+    assert saved["seed"] == seed
+    assert saved["backend"] == "inproc"
+    with PilImage.open(tmp_path / "episode.gif") as gif:
+        assert gif.n_frames == result["steps"] + 1  # the reset, then each primitive
+        gif.seek(gif.n_frames - 1)
+        last = np.asarray(gif.convert("RGB"))
+    png = np.asarray(PilImage.open(tmp_path / "last_frame.png").convert("RGB"))
+    assert png.shape == last.shape
+    assert png.shape[1] == 2 * 320
+    assert png[:240].std() > 5  # real pictures, not blank panels
+    assert not list(tmp_path.glob(".*tmp*"))
+
+
+# -- over DDS, two processes ---------------------------------------------------------------
+def _dds_env() -> dict[str, str]:
+    from remobot_ros.middleware.loopback import MAX_DOMAIN_ID, MIN_DOMAIN_ID, loopback_env
+
+    domain = random.Random(os.getpid() ^ time.time_ns()).randint(MIN_DOMAIN_ID, MAX_DOMAIN_ID)
+    return loopback_env(domain_id=domain)
+
+
+def _start(module: str, args: list[str], env: dict[str, str], log: Path) -> subprocess.Popen:
+    with log.open("wb") as out:
+        return subprocess.Popen(
+            [sys.executable, "-m", module, "--middleware", "dds", *args],
+            env=env,
+            stdout=out,
+            stderr=subprocess.STDOUT,
+        )
+
+
+def _stop(procs: list[subprocess.Popen]) -> list[int]:
+    for proc in procs:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+    codes = []
+    for proc in procs:
+        try:
+            codes.append(proc.wait(timeout=15))
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            codes.append(proc.wait())
+    return codes
+
+
+def test_two_processes_over_dds_complete_the_episode(built, seed, replayed, tmp_path, monkeypatch):
+    from remobot_ros.middleware.dds import DdsContext
+    from remobot_ros.nodes.observer import EpisodeObserver
+
+    env = _dds_env()
+    for key in ("CYCLONEDDS_URI", "ROS_DOMAIN_ID"):
+        monkeypatch.setenv(key, env[key])
+    bridge_log, policy_log = tmp_path / "sim_bridge.log", tmp_path / "policy_node.log"
+    ctx = DdsContext(node_name="e2e_observer", domain_id=int(env["ROS_DOMAIN_ID"]))
+    observer = EpisodeObserver(ctx, external=False)
+    procs = [
+        _start("sim_bridge.bridge_node", ["--task", TASK, "--seed", str(seed)], env, bridge_log),
+        _start("remobot_ros.nodes.policy_node", ["--dataset", str(built)], env, policy_log),
+    ]
+    try:
+        deadline = time.monotonic() + EPISODE_TIMEOUT_S
+        while not observer.complete and time.monotonic() < deadline:
+            assert all(p.poll() is None for p in procs), bridge_log.read_text()[-2000:]
+            ctx.spin_once(0.1)
+    finally:
+        codes = _stop(procs)
+        ctx.shutdown()
+    logs = bridge_log.read_text() + policy_log.read_text()
+    assert observer.complete, logs[-3000:]
+    last = observer.steps[-1].status
+    assert last.success, logs[-3000:]
+    assert last.step == len(observer.steps) - 1
+    assert [r.status.step for r in observer.steps] == list(range(last.step + 1))
+    assert [r.status.primitive for r in observer.steps[1:]] == replayed[1]
+    assert all(r.body is not None and r.body.shape[1] == 320 for r in observer.steps)
+    assert "Traceback" not in logs
+    decisions = policy_log.read_text().count("decision ")
+    assert decisions in (last.step, last.step + 1), logs[-3000:]  # +1: raced the done status
+    assert codes == [0, 0], logs[-3000:]  # both stop cleanly on Ctrl-C
+
+
+# -- interop with a plain cyclonedds program ------------------------------------------------
+PLAIN_CLIENT = textwrap.dedent(
+    """
+    import json, os, sys, time
+    from dataclasses import dataclass, field
+    from cyclonedds.core import Policy, Qos
+    from cyclonedds.domain import DomainParticipant
+    from cyclonedds.idl import IdlStruct
+    from cyclonedds.idl.types import int32, sequence, uint8, uint32
+    from cyclonedds.pub import DataWriter
+    from cyclonedds.sub import DataReader
+    from cyclonedds.topic import Topic
+    from cyclonedds.util import duration
+
+    @dataclass
+    class Time_(IdlStruct, typename="builtin_interfaces::msg::dds_::Time_"):
+        sec: int32 = 0
+        nanosec: uint32 = 0
+
+    @dataclass
+    class Header_(IdlStruct, typename="std_msgs::msg::dds_::Header_"):
+        stamp: Time_ = field(default_factory=Time_)
+        frame_id: str = ""
+
+    @dataclass
+    class String_(IdlStruct, typename="std_msgs::msg::dds_::String_"):
+        data: str = ""
+
+    @dataclass
+    class Image_(IdlStruct, typename="sensor_msgs::msg::dds_::Image_"):
+        header: Header_ = field(default_factory=Header_)
+        height: uint32 = 0
+        width: uint32 = 0
+        encoding: str = ""
+        is_bigendian: uint8 = 0
+        step: uint32 = 0
+        data: sequence[uint8] = field(default_factory=list)
+
+    qos = Qos(Policy.Reliability.Reliable(duration(milliseconds=100)),
+              Policy.History.KeepLast(10), Policy.Durability.Volatile,
+              Policy.DataRepresentation(use_cdrv0_representation=True))
+    dp = DomainParticipant(int(os.environ["ROS_DOMAIN_ID"]))
+    images = DataReader(dp, Topic(dp, "rt/body_camera/image", Image_), qos=qos)
+    executed = DataReader(dp, Topic(dp, "rt/remobot/executed", String_), qos=qos)
+    commands = DataWriter(dp, Topic(dp, "rt/remobot/command", String_), qos=qos)
+    deadline = time.monotonic() + float(sys.argv[1])
+
+    def stamp(img):
+        return img.header.stamp.sec * 10**9 + img.header.stamp.nanosec
+
+    def wait_for(cond):
+        while time.monotonic() < deadline:
+            if cond():
+                return True
+            time.sleep(0.05)
+        sys.exit("timed out")
+
+    got_images, acks = [], []
+    def poll():
+        got_images.extend(s for s in images.take(N=10) if isinstance(s, Image_))
+        acks.extend(s.data for s in executed.take(N=10) if isinstance(s, String_))
+
+    wait_for(lambda: poll() or (got_images and commands.get_matched_subscriptions()))
+    first = got_images[-1]
+    commands.write(String_(data="warp_drive"))      # unknown: must be rejected
+    commands.write(String_(data=sys.argv[2]))
+    wait_for(lambda: poll() or (acks and any(stamp(i) > stamp(first) for i in got_images)))
+    time.sleep(1.5)                                 # any late acknowledgement shows up
+    poll()
+    fresh = [i for i in got_images if stamp(i) > stamp(first)][0]
+    print(json.dumps({
+        "acks": acks, "type": type(fresh).__name__,
+        "geometry": [fresh.height, fresh.width, fresh.encoding, fresh.step, len(fresh.data)],
+        "frame_id": fresh.header.frame_id,
+        "changed": bytes(fresh.data) != bytes(first.data),
+    }))
+    """
+)
+
+
+def test_plain_cyclonedds_program_drives_the_bridge(tmp_path):
+    env = _dds_env()
+    bridge_log = tmp_path / "sim_bridge.log"
+    bridge = _start("sim_bridge.bridge_node", ["--task", TASK, "--seed", "0"], env, bridge_log)
+    try:
+        client = subprocess.run(
+            [sys.executable, "-c", PLAIN_CLIENT, "90", "body_forward"],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+    finally:
+        (code,) = _stop([bridge])
+    log = bridge_log.read_text()
+    assert client.returncode == 0, client.stderr + log[-2000:]
+    got = json.loads(client.stdout.strip().splitlines()[-1])
+    assert got["acks"] == ["body_forward"]  # the unknown command was never acknowledged
+    assert got["geometry"] == [CAMERA_HEIGHT, CAMERA_WIDTH, "rgb8", 3 * CAMERA_WIDTH,
+                               3 * CAMERA_WIDTH * CAMERA_HEIGHT]  # fmt: skip
+    assert got["frame_id"] == "body_camera"
+    assert got["changed"]  # the robot moved: a fresh frame of a new state
+    assert "rejected command 'warp_drive'" in log
+    assert code == 0
