@@ -1,0 +1,93 @@
+"""Evaluation harness costs on the toy world; prints JSON.
+
+* per-decision time of every method (``act``) on 20 toy demonstrations, against
+  State Only (the cheapest retrieval) measured in the same run;
+* BC training time on a simulator-sized dataset (700 rows x 2304 features);
+* trial throughput with 2 spawned workers against serial, same trials.
+
+Usage: ``python bench/eval.py [--trials 8]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+
+import numpy as np
+
+from remobot_ros.encoders import get_encoder
+from remobot_ros.eval.baselines import BCPolicy
+from remobot_ros.eval.config import EvalConfig
+from remobot_ros.eval.methods import METHODS, PolicyRecipe
+from remobot_ros.eval.runner import evaluate
+from remobot_ros.eval.toy import build_demos
+
+
+def decision_times(demos, *, repeats: int) -> dict[str, float]:
+    """Mean ms per ``act`` over episodes replaying the demonstrations' frames."""
+    out = {}
+    for method in METHODS:
+        config = EvalConfig(task="table_uncover", method=method, env="toy", bc_epochs=20)
+        policy = PolicyRecipe(method, demos, config).build()
+        feats = demos.features[: 40 * repeats]
+        policy.reset()
+        start = time.perf_counter()
+        for i, f in enumerate(feats):
+            if i % 40 == 0:
+                policy.reset()  # episodes of at most 40 decisions
+            policy.act(f)
+        out[method] = 1e3 * (time.perf_counter() - start) / len(feats)
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--trials", type=int, default=8)
+    args = parser.parse_args()
+    demos = build_demos("table_uncover", encoder=get_encoder("thumbnail"), n_demos=20)
+    times = decision_times(demos, repeats=3)
+
+    rng = np.random.default_rng(0)
+    x = rng.standard_normal((700, 2304)).astype(np.float32)
+    y = rng.integers(0, 14, size=700)
+    start = time.perf_counter()
+    BCPolicy.fit(x, y, seed=0)
+    bc_train_s = time.perf_counter() - start
+
+    walls = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for workers in (1, 2):
+            config = EvalConfig(
+                task="table_uncover",
+                method="remobot",
+                env="toy",
+                trials=args.trials,
+                out=f"{tmp}/w{workers}",
+                workers=workers,
+            )
+            start = time.perf_counter()
+            evaluate(config, demos=demos, progress=False)
+            walls[workers] = time.perf_counter() - start
+    print(
+        json.dumps(
+            {
+                "decision_ms": {k: round(v, 3) for k, v in times.items()},
+                "decision_vs_state_only": {
+                    k: round(v / times["state_only"], 2) for k, v in times.items()
+                },
+                "demo_rows": len(demos.features),
+                "bc_train_s_700x2304_60_epochs": round(bc_train_s, 2),
+                "trials": args.trials,
+                "serial_s": round(walls[1], 2),
+                "two_workers_s": round(walls[2], 2),
+                "speedup_two_workers": round(walls[1] / walls[2], 2),
+            },
+            indent=2,
+        )
+    )
+
+
+if __name__ == "__main__":
+    main()

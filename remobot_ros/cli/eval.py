@@ -1,0 +1,155 @@
+"""``remobot eval``: evaluation runs, sweeps and reports.
+
+::
+
+    remobot eval --task table_uncover --method remobot --trials 40 --demos 20 --seed 0
+    remobot eval --task all --method all --workers 0 --out results/sim   # the full table
+    remobot eval --task table_uncover --method remobot --smoke           # CI: two trials
+    remobot eval sweep --kind demos --task all --out results/sim
+    remobot eval report results/sim --variation default --demos 20
+
+``--task`` and ``--method`` take one name, a comma-separated list or ``all``.
+Every run is resumable: rerun the same command after a crash.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+from dataclasses import replace
+from typing import Any
+
+from remobot_ros import config as cfg
+
+
+def _add_run_flags(parser: argparse.ArgumentParser) -> None:
+    from remobot_ros.eval.config import EvalConfig
+
+    cfg.add_arguments(parser, EvalConfig)
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    parser.add_argument("--no-plot", action="store_true", help="skip the PNG figures")
+
+
+def register(subparsers: Any) -> None:
+    from remobot_ros.eval.config import SWEEP_KINDS
+
+    parser = subparsers.add_parser(
+        "eval",
+        help="evaluate methods in the simulator (or the toy world): tables, sweeps, plots",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    _add_run_flags(parser)
+    parser.add_argument(
+        "--smoke",
+        action="store_true",
+        help="smoke test: 2 trials (unless --trials), serial, every demonstration up to 20 "
+        "(unless --demos), into a temporary folder (unless --out); fails when a trial errors",
+    )
+    parser.set_defaults(func=_run)
+    sub = parser.add_subparsers(dest="eval_command", metavar="SUBCOMMAND")
+
+    sweep = sub.add_parser("sweep", help="the paper's sweeps: demos, kl, variations")
+    sweep.add_argument("--kind", required=True, choices=SWEEP_KINDS)
+    _add_run_flags(sweep)
+    sweep.set_defaults(func=_sweep)
+
+    report = sub.add_parser("report", help="tables, JSON and plots from finished runs")
+    report.add_argument("root", help="results root (the --out of the runs)")
+    for name in ("variation", "demos", "k", "l", "seed", "encoder"):
+        report.add_argument(f"--{name}", default=None, help=f"only runs with this {name}")
+    report.add_argument("--no-plot", action="store_true", help="skip the PNG figure")
+    report.set_defaults(func=_report)
+
+
+def _lists(args: argparse.Namespace) -> tuple[list[str], list[str]]:
+    from remobot_ros.eval.methods import REFERENCE_METHOD, parse_methods
+    from remobot_ros.tasks import TASK_NAMES, get_task
+
+    tasks_text = getattr(args, "task", None) or TASK_NAMES[0]
+    tasks = (
+        list(TASK_NAMES)
+        if tasks_text == "all"
+        else [get_task(t.strip()).name for t in tasks_text.split(",") if t.strip()]
+    )
+    methods = parse_methods(getattr(args, "method", None) or REFERENCE_METHOD)
+    return tasks, methods
+
+
+def _configs(args: argparse.Namespace, **overrides: Any) -> list[Any]:
+    from remobot_ros.eval.config import EvalConfig
+
+    tasks, methods = _lists(args)
+    return [
+        cfg.from_namespace(EvalConfig, args, task=t, method=m, **overrides)
+        for t in tasks
+        for m in methods
+    ]
+
+
+def _run(args: argparse.Namespace) -> int:
+    from remobot_ros.eval import records
+    from remobot_ros.eval.report import run_table, write_report
+    from remobot_ros.eval.runner import evaluate, load_all_demos
+
+    overrides: dict[str, Any] = {}
+    if args.smoke:
+        overrides["workers"] = 1
+        if args.trials is None:
+            overrides["trials"] = 2
+        if args.out is None:
+            overrides["out"] = tempfile.mkdtemp(prefix="remobot-smoke-")
+    configs = _configs(args, **overrides)
+    results, failed = [], 0
+    for given in configs:
+        config, demos = given, None
+        if args.smoke and args.demos is None:  # every demonstration there, at most 20
+            demos = load_all_demos(given)
+            config = replace(given, demos=min(given.demos, len(demos.episode_ids)))
+        run = evaluate(config, demos=demos, progress=not args.no_progress)
+        failed += len(run.errors)
+        result = records.read_json(run.out_dir / "result.json")
+        result["path"] = str(run.out_dir)
+        results.append(result)
+        print(run_table(result))
+        print(f"-> {run.out_dir}")
+    if len(results) > 1:
+        path = write_report(results, configs[0].out, plot=not args.no_plot)
+        print(f"report: {path}")
+    if failed:
+        print(f"remobot eval: {failed} trial(s) raised; rerun to retry them", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from remobot_ros.eval.sweeps import run_sweep
+
+    tasks, methods = _lists(args)
+    if len(methods) != 1:
+        print("remobot eval sweep: give one --method", file=sys.stderr)
+        return 2
+    base = _configs(args)[0]
+    results = run_sweep(args.kind, base, tasks=tasks, progress=not args.no_progress)
+    failed = sum(len(r.get("errors", [])) for r in results)
+    print(f"sweep {args.kind}: {len(results)} runs; report in {base.out}/sweeps/{args.kind}.md")
+    return 1 if failed else 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    from remobot_ros.eval.report import collect, write_report
+
+    filters: dict[str, Any] = {}
+    for name in ("variation", "encoder"):
+        filters[name] = getattr(args, name)
+    for name in ("demos", "k", "l", "seed"):
+        value = getattr(args, name)
+        filters[name] = None if value is None else int(value)
+    results = collect(args.root, **filters)
+    if not results:
+        print(f"remobot eval report: no result.json under {args.root}", file=sys.stderr)
+        return 2
+    path = write_report(results, args.root, plot=not args.no_plot)
+    print(path.read_text(encoding="utf-8"))
+    return 0

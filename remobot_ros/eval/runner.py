@@ -1,0 +1,480 @@
+"""The evaluation harness: episodes, trials over processes, resumable results.
+
+``evaluate(config)`` runs one :class:`~remobot_ros.eval.config.EvalConfig`:
+
+1. loads the demonstrations (bags for the simulator, the scripted expert for the
+   toy world) and keeps the first ``demos`` of them;
+2. prepares the method's policy once (:class:`~remobot_ros.eval.methods.PolicyRecipe`);
+3. runs every trial not yet in ``trials.jsonl`` - serially, or in ``workers``
+   spawned processes (each trial is an independent (task, variation, seed):
+   a fresh environment from the factory, ``policy.reset()``), appending one line
+   per finished trial;
+4. rewrites ``result.json`` and ``table.md`` after every trial.
+
+Rerunning the same command resumes: finished trials are skipped. A folder made
+with another configuration is refused (the message names the differing fields).
+
+An environment factory is ``factory(task, variation=...) -> env`` with the
+simulator's interface (``reset(seed=)``, ``step(primitive)``, ``close()``; see
+``remobot_ros.eval.toy``). Pass it as ``"module:function"`` (works with spawned
+workers) or as a module-level callable.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib
+import logging
+import multiprocessing
+import os
+import platform
+import time
+from collections.abc import Callable, Iterator
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from remobot_ros.errors import ConfigError, DatasetError, EvaluationError
+from remobot_ros.eval import records
+from remobot_ros.eval.config import DEFAULT_DATASETS, ENVIRONMENTS, EvalConfig
+from remobot_ros.eval.data import DemoSet
+from remobot_ros.eval.methods import REFERENCE_METHOD, PolicyRecipe
+from remobot_ros.eval.progress import ProgressBar
+from remobot_ros.primitives import parse_primitive
+from remobot_ros.tasks import TASK_NAMES, get_task
+
+log = logging.getLogger(__name__)
+EnvFactory = Callable[..., Any]
+#: Version of the results layout written into every run.json.
+RESULTS_FORMAT = "remobot_ros.eval/1"
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+# --- pieces ----------------------------------------------------------------------------
+def resolve(spec: str | Callable[..., Any]) -> Callable[..., Any]:
+    """A callable from ``"module:attr"`` (or the callable itself)."""
+    if callable(spec):
+        return spec
+    module, _, attr = str(spec).partition(":")
+    if not module or not attr:
+        raise ConfigError(f"expected 'module:function', got {spec!r}")
+    try:
+        return getattr(importlib.import_module(module), attr)
+    except (ImportError, AttributeError) as exc:
+        raise ConfigError(f"cannot load {spec!r}: {exc}") from exc
+
+
+def env_factory_spec(config: EvalConfig) -> str:
+    return ENVIRONMENTS.get(config.env, config.env)
+
+
+def run_episode(
+    env: Any, policy: Any, encoder: Any, *, seed: int, max_steps: int, stages: tuple[str, ...]
+) -> dict[str, Any]:
+    """One episode: encode each frame, act, step, until terminated or truncated.
+
+    Returns:
+        ``{"seed", "stages" {name: bool}, "success", "steps", "terminated",
+        "truncated", "actions" [wire names], "wall_s"}``. A stage counts once reached.
+
+    Raises:
+        ConfigError: the environment reports stages other than ``stages``.
+    """
+    start = time.perf_counter()
+    policy.reset()
+    obs, info = env.reset(seed=seed)
+    reached = dict.fromkeys(stages, False)
+
+    def merge(info: dict[str, Any]) -> None:
+        got = info.get("stages", {})
+        if set(got) != set(stages):
+            raise ConfigError(f"environment stages {sorted(got)} differ from the task's {stages}")
+        for name in stages:
+            reached[name] = reached[name] or bool(got[name])
+
+    merge(info)
+    actions: list[str] = []
+    terminated = truncated = False
+    while not (terminated or truncated):
+        if len(actions) >= max_steps:
+            truncated = True
+            break
+        feature = encoder.encode(np.asarray(obs)[None])[0]
+        action = parse_primitive(policy.act(feature))
+        obs, _reward, terminated, truncated, info = env.step(int(action))
+        terminated, truncated = bool(terminated), bool(truncated)
+        actions.append(action.wire_name)
+        merge(info)
+    success = bool(info.get("success", False)) or reached[stages[-1]]
+    reached[stages[-1]] = success
+    return {
+        "seed": int(seed),
+        "stages": reached,
+        "success": success,
+        "steps": len(actions),
+        "terminated": terminated,
+        "truncated": truncated,
+        "actions": actions,
+        "wall_s": round(time.perf_counter() - start, 4),
+    }
+
+
+# --- the trial worker (spawn-safe: module-level state set by an initializer) --------
+_WORKER: dict[str, Any] = {}
+
+
+@dataclass(frozen=True)
+class _Payload:
+    config: EvalConfig
+    recipe: PolicyRecipe
+    env_factory: str | Callable[..., Any]
+
+
+def _init_worker(payload: _Payload) -> None:
+    from remobot_ros.encoders import get_encoder
+
+    _WORKER.clear()
+    _WORKER.update(
+        config=payload.config,
+        policy=payload.recipe.build(),
+        encoder=get_encoder(payload.config.encoder),
+        factory=resolve(payload.env_factory),
+        stages=get_task(payload.config.task).stages,
+    )
+
+
+def _run_trial(job: tuple[int, int]) -> dict[str, Any]:
+    index, seed = job
+    cfg: EvalConfig = _WORKER["config"]
+    base = {"index": index, "task": cfg.task, "variation": cfg.variation, "method": cfg.method}
+    env = None
+    try:
+        env = _WORKER["factory"](cfg.task, variation=cfg.variation)
+        result = run_episode(
+            env,
+            _WORKER["policy"],
+            _WORKER["encoder"],
+            seed=seed,
+            max_steps=cfg.step_limit,
+            stages=_WORKER["stages"],
+        )
+        return {**base, **result, "error": None}
+    except Exception as exc:  # a crashed trial is recorded and retried on the next run
+        log.exception("trial %d (seed %d) failed", index, seed)
+        return {**base, "seed": seed, "error": f"{type(exc).__name__}: {exc}"}
+    finally:
+        if env is not None:
+            with contextlib.suppress(Exception):
+                env.close()
+
+
+@contextlib.contextmanager
+def _single_threaded_children() -> Iterator[None]:
+    """Spawned workers inherit one BLAS/OpenMP thread each (the cores go to trials)."""
+    saved = {k: os.environ.get(k) for k in _THREAD_VARS}
+    os.environ.update(dict.fromkeys(_THREAD_VARS, "1"))
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def _iter_results(payload: _Payload, jobs: list[tuple[int, int]], workers: int):
+    """Yield each job's record as it finishes (serial in-process, or spawned workers).
+
+    Raises:
+        EvaluationError: a worker process died (the trials already yielded are kept).
+    """
+    if workers <= 1 or len(jobs) <= 1:
+        _init_worker(payload)
+        try:
+            for job in jobs:
+                yield _run_trial(job)
+        finally:
+            _WORKER.clear()
+        return
+    ctx = multiprocessing.get_context("spawn")
+    # workers start lazily while jobs are submitted: keep the one-thread environment until then
+    with _single_threaded_children():
+        pool = ProcessPoolExecutor(
+            max_workers=min(workers, len(jobs)),
+            mp_context=ctx,
+            initializer=_init_worker,
+            initargs=(payload,),
+        )
+        futures = [pool.submit(_run_trial, job) for job in jobs]
+    try:
+        for future in as_completed(futures):
+            yield future.result()
+    except BrokenProcessPool as exc:
+        raise EvaluationError(
+            f"a trial worker process died ({exc}); the finished trials are saved, "
+            "rerun the same command to resume"
+        ) from exc
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+# --- demonstrations --------------------------------------------------------------------
+def load_demos(config: EvalConfig, *, encoder: Any | None = None) -> DemoSet:
+    """The run's demonstrations: the first ``config.demos`` of :func:`load_all_demos`."""
+    return load_all_demos(config, encoder=encoder).first(config.demos)
+
+
+def load_all_demos(config: EvalConfig, *, encoder: Any | None = None) -> DemoSet:
+    """Every demonstration of the configured source (the toy makes ``config.demos``).
+
+    Sources: ``bags`` (``remobot_ros.bags.load_or_build_dataset`` on
+    ``<bags>/<task>/``), ``toy`` (the toy expert, seeds 0..n-1) or ``module:func``
+    called as ``func(task, encoder=..., n_demos=...)`` returning a ``DemoSet`` or a
+    ``RetrievalDataset``. Demonstrations always come from the default variation.
+
+    Raises:
+        DatasetError: the features were made by another encoder than the run's.
+    """
+    from remobot_ros.encoders import get_encoder
+
+    encoder = encoder if encoder is not None else get_encoder(config.encoder)
+    source = config.dataset or DEFAULT_DATASETS.get(config.env, "bags")
+    if source == "toy":
+        from remobot_ros.eval.toy import build_demos
+
+        data: Any = build_demos(config.task, encoder=encoder, n_demos=config.demos)
+    elif source == "bags":
+        from remobot_ros.bags.dataset import load_or_build_dataset
+
+        task_dir = Path(config.bags) / config.task
+        if not task_dir.is_dir():
+            raise DatasetError(
+                f"no demonstrations for {config.task}: {task_dir} does not exist; record them "
+                f"with `remobot sim record-demos --task {config.task} --count 20 --out "
+                f"{task_dir}` or point --bags at their root"
+            )
+        data = DemoSet.from_dataset(load_or_build_dataset(task_dir, encoder=encoder))
+        data = _with_bag_seeds(data, task_dir)
+    else:
+        data = resolve(source)(config.task, encoder=encoder, n_demos=config.demos)
+    demos = data if isinstance(data, DemoSet) else DemoSet.from_dataset(data)
+    if demos.encoder_id != encoder.id:
+        raise DatasetError(
+            f"demonstrations were encoded with {demos.encoder_id!r}, the run uses {encoder.id!r}"
+        )
+    return demos
+
+
+def _with_bag_seeds(demos: DemoSet, task_dir: Path) -> DemoSet:
+    """Add ``episode_seeds`` (read from each bag's metadata) to the provenance."""
+    from remobot_ros.bags.reader import read_facts
+
+    names = demos.provenance.get("episode_bags") or []
+    seeds = {}
+    for episode, name in enumerate(names):
+        facts, _status = read_facts(task_dir / name)
+        if facts is not None:
+            seeds[str(episode)] = int(facts.seed)
+    return replace(demos, provenance={**demos.provenance, "episode_seeds": seeds})
+
+
+def check_seed_overlap(config: EvalConfig, demos: DemoSet) -> None:
+    """Refuse a run whose evaluation seeds include a demonstration's seed.
+
+    Raises:
+        DatasetError: naming the shared seeds.
+    """
+    used = {str(e) for e in demos.episode_ids}
+    seeds = demos.provenance.get("episode_seeds") or {}
+    demo_seeds = {int(v) for k, v in seeds.items() if k in used}
+    shared = sorted(demo_seeds & set(config.seeds()))
+    if shared:
+        raise DatasetError(
+            f"evaluation seeds {shared[:5]} are also demonstration seeds: record demonstrations "
+            f"with seeds below 1000 or run with another --seed"
+        )
+
+
+# --- a run -----------------------------------------------------------------------------
+@dataclass(frozen=True, kw_only=True)
+class RunResult:
+    """A finished (or partly finished) run: its folder, header and trials."""
+
+    out_dir: Path
+    header: dict[str, Any]
+    trials: list[dict[str, Any]]
+    errors: list[dict[str, Any]]
+
+    @property
+    def complete(self) -> bool:
+        return len(self.trials) == self.header["config"]["trials"] and not self.errors
+
+
+def summarise(header: dict[str, Any], trials: list[dict[str, Any]]) -> dict[str, Any]:
+    """Counts per stage over the finished trials (``{"n", "stages": {name: count}}``)."""
+    stages = get_task(header["config"]["task"]).stages
+    ok = [t for t in trials if t.get("error") is None]
+    return {
+        "n": len(ok),
+        "stages": {s: sum(bool(t["stages"][s]) for t in ok) for s in stages},
+        "success": sum(bool(t["success"]) for t in ok),
+        "mean_steps": round(float(np.mean([t["steps"] for t in ok])), 3) if ok else None,
+    }
+
+
+def _check_resume(out_dir: Path, header: dict[str, Any]) -> None:
+    """Write ``run.json``, or check that the one there describes the same run."""
+    path = out_dir / "run.json"
+    if not path.exists():
+        records.write_json_atomic(path, header)
+        return
+    old = records.read_json(path)
+    diff = [
+        f"{name}: {old.get('config', {}).get(name)!r} -> {value!r}"
+        for name, value in header["config"].items()
+        if old.get("config", {}).get(name) != value
+    ]
+    for key in ("encoder_id", "policy"):
+        if old.get(key) != header[key]:
+            diff.append(f"{key} differs")
+    if old.get("demonstrations", {}).get("episodes") != header["demonstrations"]["episodes"]:
+        diff.append("the demonstrations differ")
+    if diff:
+        raise ConfigError(
+            f"{out_dir} holds results of another configuration ({'; '.join(diff)}): "
+            "choose another --out or remove that folder"
+        )
+
+
+def _finish(result: RunResult) -> None:
+    from remobot_ros.eval.report import run_table
+
+    trials = sorted(result.trials, key=lambda t: t["index"])
+    summary = {
+        **result.header,
+        "complete": result.complete,
+        "summary": summarise(result.header, trials),
+        "errors": result.errors,
+        "trials": trials,
+    }
+    records.write_json_atomic(result.out_dir / "result.json", summary)
+    records.write_text_atomic(result.out_dir / "table.md", run_table(summary) + "\n")
+
+
+def evaluate(
+    config: EvalConfig,
+    *,
+    env_factory: str | EnvFactory | None = None,
+    demos: DemoSet | None = None,
+    progress: bool = True,
+) -> RunResult:
+    """Run (or resume) one evaluation; see the module doc. Returns the run's trials."""
+    from remobot_ros.encoders import get_encoder
+
+    out_dir = Path(config.out) / config.run_name
+    out_dir.mkdir(parents=True, exist_ok=True)
+    encoder = get_encoder(config.encoder)
+    demos = load_demos(config, encoder=encoder) if demos is None else demos.first(config.demos)
+    check_seed_overlap(config, demos)
+    recipe = PolicyRecipe(config.method, demos, config)
+    factory = env_factory if env_factory is not None else env_factory_spec(config)
+    workers = config.workers or _cores()
+    header = {
+        "format": RESULTS_FORMAT,
+        "config": config.fingerprint(),
+        "env_factory": factory if isinstance(factory, str) else _callable_name(factory),
+        "encoder_id": encoder.id,
+        "policy": recipe.describe(),
+        "demonstrations": demos.summary(),
+        "git": records.git_commit(),
+        "seeds": "trial i: env seed 1000 * (seed + 1) + i; demonstrations use seeds < 1000",
+        "session": {  # how this invocation ran; not part of the run's identity
+            "workers": workers,
+            "out": str(config.out),
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+        },
+    }
+    _check_resume(out_dir, header)
+    jsonl = out_dir / "trials.jsonl"
+    previous = records.read_jsonl(jsonl, repair=True)
+    finished = {t["index"]: t for t in previous if t.get("error") is None}
+    jobs = [(i, s) for i, s in enumerate(config.seeds()) if i not in finished]
+    trials = list(finished.values())
+    errors: list[dict[str, Any]] = []
+    bar = (
+        ProgressBar(total=config.trials, label=config.run_name, done=len(finished))
+        if progress and jobs
+        else None
+    )
+    for record in _iter_results(
+        _Payload(config=config, recipe=recipe, env_factory=factory), jobs, workers
+    ):
+        records.append_jsonl(jsonl, record)
+        (errors if record.get("error") else trials).append(record)
+        if bar is not None:
+            bar.update(success=bool(record.get("success")))
+        _finish(RunResult(out_dir=out_dir, header=header, trials=trials, errors=errors))
+    if bar is not None:
+        bar.close()
+    result = RunResult(out_dir=out_dir, header=header, trials=trials, errors=errors)
+    _finish(result)
+    return result
+
+
+def _cores() -> int:
+    """CPU cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def _callable_name(fn: Callable[..., Any]) -> str:
+    return f"{getattr(fn, '__module__', '?')}:{getattr(fn, '__qualname__', repr(fn))}"
+
+
+def smoke(
+    *,
+    task: str = TASK_NAMES[0],
+    method: str = REFERENCE_METHOD,
+    env: str = "sim",
+    out: str,
+    trials: int = 2,
+    demos: int | None = None,
+    progress: bool = False,
+    **options: Any,
+) -> RunResult:
+    """The CI smoke evaluation: ``trials`` episodes, serial; raises if a trial errors.
+
+    ``smoke(env="sim", out=tmp)`` runs ReMoBot on the first task in the
+    real simulator on the bags in ``bags/`` (``bags=`` to change); ``env="toy"`` the
+    toy world. ``demos=None`` uses every demonstration there, at most 20.
+    """
+    config = EvalConfig(
+        task=task, method=method, env=env, out=out, trials=trials, workers=1, **options
+    )
+    everything = load_all_demos(config)
+    if demos is None:
+        demos = min(20, len(everything.episode_ids))
+    result = evaluate(replace(config, demos=demos), demos=everything, progress=progress)
+    if result.errors:
+        raise ConfigError(f"smoke evaluation had failing trials: {result.errors[0]['error']}")
+    return result
+
+
+__all__ = [
+    "RunResult",
+    "evaluate",
+    "load_all_demos",
+    "load_demos",
+    "resolve",
+    "run_episode",
+    "smoke",
+    "summarise",
+]

@@ -1,0 +1,139 @@
+"""The paper's sweeps: demonstrations, K x L, and the simulator variations.
+
+Each sweep is a list of ordinary runs (one :class:`EvalConfig` each, so every cell
+is resumable on its own) plus a table in the paper's form and, for the
+demonstrations, the data-efficiency figure:
+
+* ``demos``: ReMoBot with 1, 5, 10, 15, 20 demonstrations (the first n by seed);
+* ``kl``: K in {10, 5} x L in {5, 3}, in the paper's column order; bold = not
+  significantly different from K=10, L=5;
+* ``variations``: default, size, material, position (demonstrations always from the
+  default setting); bold = not significantly different from default.
+
+Files: the runs under ``<out>/<task>/<method>/...``, the sweep's table, JSON and
+figure under ``<out>/sweeps/<kind>.{md,json,png}``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from remobot_ros.errors import ConfigError
+from remobot_ros.eval import records
+from remobot_ros.eval.config import SWEEP_KINDS, EvalConfig
+from remobot_ros.eval.report import cell, final_count, markdown, similar_to
+from remobot_ros.tasks import TASKS, VARIATIONS
+
+SWEEP_DEMOS: tuple[int, ...] = (1, 5, 10, 15, 20)
+SWEEP_KL: tuple[tuple[int, int], ...] = ((10, 5), (10, 3), (5, 5), (5, 3))
+SWEEP_VARIATIONS: tuple[str, ...] = VARIATIONS
+KINDS: tuple[str, ...] = SWEEP_KINDS
+
+
+def sweep_configs(kind: str, base: EvalConfig, *, tasks: list[str]) -> list[EvalConfig]:
+    """The runs of a sweep, task by task, each a copy of ``base`` with one change."""
+    if kind not in KINDS:
+        raise ConfigError(f"unknown sweep {kind!r}: expected one of {', '.join(KINDS)}")
+    out = []
+    for task in tasks:
+        t = replace(base, task=task)
+        if kind == "demos":
+            out += [replace(t, demos=n) for n in SWEEP_DEMOS]
+        elif kind == "kl":
+            out += [replace(t, k=k, l=size) for k, size in SWEEP_KL]
+        else:
+            out += [replace(t, variation=v) for v in SWEEP_VARIATIONS]
+    return out
+
+
+def _column(kind: str, config: dict[str, Any]) -> str:
+    if kind == "demos":
+        return f"{config['demos']} demos"
+    if kind == "kl":
+        return f"K={config['k']}, L={config['l']}"
+    return str(config["variation"]).capitalize()
+
+
+def sweep_table(kind: str, results: list[dict[str, Any]]) -> str:
+    """The sweep's markdown table (see the module doc for bold and the layout)."""
+    by_task: dict[str, dict[str, tuple[int, int]]] = {}
+    for r in results:
+        by_task.setdefault(r["config"]["task"], {})[_column(kind, r["config"])] = final_count(r)
+    if kind == "demos":
+        columns = [f"{n} demos" for n in SWEEP_DEMOS]
+        reference = None
+    elif kind == "kl":
+        columns = [f"K={k}, L={size}" for k, size in SWEEP_KL]
+        reference = columns[0]
+    else:
+        # the paper's row order: the changed settings, then the default
+        reference = SWEEP_VARIATIONS[0].capitalize()
+        columns = [v.capitalize() for v in SWEEP_VARIATIONS[1:]] + [reference]
+    tasks = [t for t in TASKS if t in by_task]
+    grid = {
+        t: {
+            c: cell(
+                by_task[t][c],
+                bold=reference is not None
+                and (c == reference or similar_to(by_task[t][c], by_task[t].get(reference))),
+                underline=by_task[t][c][0] == max(v[0] for v in by_task[t].values()),
+            )
+            for c in columns
+            if c in by_task[t]
+        }
+        for t in tasks
+    }
+    if kind == "variations":  # the paper's layout: variations as rows, tasks as columns
+        present = [c for c in columns if any(c in grid[t] for t in tasks)]
+        rows = [[c] + [grid[t].get(c, "-") for t in tasks] for c in present]
+        return markdown(["Variation", *(TASKS[t].title for t in tasks)], rows)
+    rows = [[TASKS[t].title] + [grid[t].get(c, "-") for c in columns] for t in tasks]
+    return markdown(["Task", *columns], rows)
+
+
+def write_sweep_report(kind: str, results: list[dict[str, Any]], out: str | Path) -> Path:
+    """Write ``<out>/sweeps/<kind>.md`` and ``.json`` (and ``.png`` for demos)."""
+    folder = Path(out) / "sweeps"
+    table = sweep_table(kind, results)
+    records.write_text_atomic(folder / f"{kind}.md", table + "\n")
+    cells = [
+        {"config": r["config"], "success": list(final_count(r)), "complete": r.get("complete")}
+        for r in results
+    ]
+    records.write_json_atomic(folder / f"{kind}.json", {"kind": kind, "cells": cells})
+    if kind == "demos":
+        from remobot_ros.eval.plots import plot_data_efficiency
+
+        curves: dict[str, list[tuple[int, int, int]]] = {}
+        for r in results:
+            s, n = final_count(r)
+            curves.setdefault(r["config"]["task"], []).append((r["config"]["demos"], s, n))
+        plot_data_efficiency(curves, folder / "demos.png")
+    return folder / f"{kind}.md"
+
+
+def run_sweep(
+    kind: str,
+    base: EvalConfig,
+    *,
+    tasks: list[str],
+    env_factory: Any = None,
+    progress: bool = True,
+) -> list[dict[str, Any]]:
+    """Run (or resume) every cell of a sweep, then write its report; returns the results."""
+    from remobot_ros.eval.runner import evaluate, load_demos
+
+    results = []
+    demos_cache: dict[str, Any] = {}
+    for config in sweep_configs(kind, base, tasks=tasks):
+        if config.task not in demos_cache:  # load the most demonstrations a sweep needs once
+            most = max(SWEEP_DEMOS) if kind == "demos" else config.demos
+            demos_cache[config.task] = load_demos(replace(config, demos=most))
+        run = evaluate(
+            config, env_factory=env_factory, demos=demos_cache[config.task], progress=progress
+        )
+        results.append(records.read_json(run.out_dir / "result.json"))
+    write_sweep_report(kind, results, base.out)
+    return results

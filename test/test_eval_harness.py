@@ -1,0 +1,224 @@
+"""The harness on the toy world: methods, serial = parallel, resume, errors, seeds."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import pytest
+
+from remobot_ros.encoders import get_encoder
+from remobot_ros.errors import ConfigError, DatasetError, EvaluationError
+from remobot_ros.eval import records
+from remobot_ros.eval.config import EVAL_SEED_BASE, EvalConfig, eval_seed
+from remobot_ros.eval.methods import METHODS
+from remobot_ros.eval.runner import evaluate, load_demos, run_episode, smoke
+from remobot_ros.eval.toy import ToyEnv, build_demos
+from remobot_ros.tasks import TASKS
+
+pytest.importorskip("remobot_ros.retrieval.policy")
+
+CALLS: list[int] = []
+
+
+def counting_env(task, variation="default"):
+    """A toy env factory that records every env it makes (serial runs only)."""
+    CALLS.append(1)
+    return ToyEnv(task, variation=variation)
+
+
+def failing_env(task, variation="default"):
+    """Fails for the trial with env seed 1001 by refusing to reset."""
+    env = ToyEnv(task, variation=variation)
+    original = env.reset
+
+    def reset(*, seed=None):
+        if seed == 1001 and not records_ok():
+            raise RuntimeError("simulated crash at seed 1001")
+        return original(seed=seed)
+
+    env.reset = reset
+    return env
+
+
+FAIL = {"on": True}
+
+
+def dying_env(task, variation="default"):
+    """Kills its worker process at env seed 1002 while REMOBOT_TEST_DIE is set."""
+    env = ToyEnv(task, variation=variation)
+    original = env.reset
+
+    def reset(*, seed=None):
+        if seed == 1002 and os.environ.get("REMOBOT_TEST_DIE"):
+            os._exit(3)
+        return original(seed=seed)
+
+    env.reset = reset
+    return env
+
+
+def records_ok() -> bool:
+    return not FAIL["on"]
+
+
+@pytest.fixture(scope="module")
+def demos():
+    return build_demos("table_uncover", encoder=get_encoder("thumbnail"), n_demos=8)
+
+
+def _config(tmp_path, **kw) -> EvalConfig:
+    base = {"task": "table_uncover", "env": "toy", "trials": 4, "demos": 8, "out": str(tmp_path)}
+    return EvalConfig(**{**base, **kw})
+
+
+def _strip(trials):
+    return sorted(
+        ({k: v for k, v in t.items() if k != "wall_s"} for t in trials), key=lambda t: t["index"]
+    )
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_every_method_runs_on_the_toy(tmp_path, demos, method):
+    run = evaluate(_config(tmp_path, method=method, trials=2), demos=demos, progress=False)
+    assert run.complete
+    assert len(run.trials) == 2
+    result = records.read_json(run.out_dir / "result.json")
+    assert result["config"]["method"] == method
+    assert result["encoder_id"] == "thumbnail-32x24"
+    assert result["demonstrations"]["episodes"] == list(range(8))
+    for t in result["trials"]:
+        assert set(t["stages"]) == set(TASKS["table_uncover"].stages)
+        assert t["steps"] == len(t["actions"]) <= TASKS["table_uncover"].max_steps
+        assert t["seed"] == eval_seed(0, t["index"])
+    assert (run.out_dir / "table.md").read_text().startswith("| Table Uncover |")
+
+
+def test_history_matters_on_the_toy(tmp_path, demos):
+    """ReMoBot gets past the invisible grasp; state-only retrieval repeats it."""
+    full = evaluate(_config(tmp_path, method="remobot", trials=6), demos=demos, progress=False)
+    state = evaluate(_config(tmp_path, method="state_only", trials=6), demos=demos, progress=False)
+    assert sum(t["success"] for t in full.trials) >= 3
+    assert sum(t["success"] for t in state.trials) == 0
+    assert any(t["stages"]["grasp"] for t in state.trials)
+
+
+def test_parallel_equals_serial(tmp_path, demos):
+    for method in ("remobot", "bc"):
+        serial = evaluate(_config(tmp_path / "s", method=method), demos=demos, progress=False)
+        parallel = evaluate(
+            _config(tmp_path / "p", method=method, workers=2), demos=demos, progress=False
+        )
+        assert _strip(serial.trials) == _strip(parallel.trials)
+        assert len(parallel.trials) == 4
+
+
+def test_resume_after_a_torn_line(tmp_path, demos):
+    config = _config(tmp_path, method="state_only")
+    first = evaluate(config, env_factory=counting_env, demos=demos, progress=False)
+    jsonl = first.out_dir / "trials.jsonl"
+    lines = jsonl.read_text().splitlines(keepends=True)
+    jsonl.write_text("".join(lines[:2]) + lines[2][: len(lines[2]) // 2])  # crash mid-write
+    (first.out_dir / "result.json").unlink()
+    CALLS.clear()
+    again = evaluate(config, env_factory=counting_env, demos=demos, progress=False)
+    assert len(CALLS) == 2  # only the two unfinished trials ran
+    assert _strip(again.trials) == _strip(first.trials)
+    assert len(jsonl.read_text().splitlines()) == 4
+    assert all(json.loads(line) for line in jsonl.read_text().splitlines())
+    CALLS.clear()
+    evaluate(config, env_factory=counting_env, demos=demos, progress=False)
+    assert CALLS == []  # nothing left to do
+
+
+def test_resume_refuses_another_configuration(tmp_path, demos):
+    evaluate(_config(tmp_path, method="vinn", trials=1), demos=demos, progress=False)
+    with pytest.raises(ConfigError, match="vinn_k"):
+        evaluate(_config(tmp_path, method="vinn", trials=1, vinn_k=3), demos=demos, progress=False)
+
+
+def test_failed_trials_are_recorded_and_retried(tmp_path, demos):
+    config = _config(tmp_path, method="vinn", trials=3)
+    FAIL["on"] = True
+    run = evaluate(config, env_factory=failing_env, demos=demos, progress=False)
+    assert len(run.errors) == 1
+    assert "simulated crash" in run.errors[0]["error"]
+    assert not run.complete
+    assert not records.read_json(run.out_dir / "result.json")["complete"]
+    FAIL["on"] = False
+    again = evaluate(config, env_factory=failing_env, demos=demos, progress=False)
+    assert again.complete
+    assert sorted(t["index"] for t in again.trials) == [0, 1, 2]
+
+
+def test_run_episode_stops_at_the_step_limit(demos):
+    class Idle:
+        def reset(self):
+            pass
+
+        def act(self, feature):
+            return "arm_up"  # does nothing in the toy world
+
+    env = ToyEnv("gap_cover", max_steps=500)
+    out = run_episode(
+        env,
+        Idle(),
+        get_encoder("thumbnail"),
+        seed=1000,
+        max_steps=7,
+        stages=TASKS["gap_cover"].stages,
+    )
+    assert out["steps"] == 7
+    assert out["truncated"]
+    assert not out["success"]
+    assert out["actions"] == ["arm_up"] * 7
+
+
+def test_seed_scheme_and_overlap(tmp_path, demos):
+    assert eval_seed(0, 0) == EVAL_SEED_BASE
+    assert eval_seed(1, 3) == 2 * EVAL_SEED_BASE + 3
+    assert set(_config(tmp_path).seeds()).isdisjoint(range(EVAL_SEED_BASE))
+    bad = demos.__class__(
+        **{**demos.__dict__, "provenance": {"episode_seeds": {str(e): 1000 + e for e in range(8)}}}
+    )
+    with pytest.raises(DatasetError, match="also demonstration seeds"):
+        evaluate(_config(tmp_path, method="vinn"), demos=bad, progress=False)
+
+
+def test_config_validation():
+    with pytest.raises(ConfigError, match="unknown method"):
+        EvalConfig(method="diffusion")
+    with pytest.raises(ConfigError, match="trials"):
+        EvalConfig(trials=0)
+    with pytest.raises(ConfigError, match="unknown task"):
+        EvalConfig(task="fold")
+    with pytest.raises(ConfigError, match="unknown env"):
+        EvalConfig(env="gazebo")
+
+
+def test_demo_selection_is_first_by_seed(tmp_path):
+    config = _config(tmp_path, demos=3)
+    picked = load_demos(config)
+    assert picked.episode_ids == [0, 1, 2]
+    assert picked.provenance["episodes_used"] == [0, 1, 2]
+    with pytest.raises(DatasetError, match="holds 3"):
+        picked.first(4)
+
+
+def test_smoke_function(tmp_path):
+    run = smoke(task="curtain_open", method="state_only", env="toy", out=str(tmp_path), demos=4)
+    assert len(run.trials) == 2
+
+
+def test_a_dead_worker_stops_the_run_and_the_rerun_resumes(tmp_path, demos, monkeypatch):
+    config = _config(tmp_path, method="vinn", trials=4, workers=2)
+    monkeypatch.setenv("REMOBOT_TEST_DIE", "1")
+    with pytest.raises(EvaluationError, match="rerun the same command"):
+        evaluate(config, env_factory=dying_env, demos=demos, progress=False)
+    jsonl = tmp_path / config.run_name / "trials.jsonl"
+    saved = {t["index"] for t in records.read_jsonl(jsonl)}
+    assert 2 not in saved
+    monkeypatch.delenv("REMOBOT_TEST_DIE")
+    again = evaluate(config, env_factory=dying_env, demos=demos, progress=False)
+    assert again.complete
+    assert sorted(t["index"] for t in again.trials) == [0, 1, 2, 3]
