@@ -78,6 +78,13 @@ def reach(tip_body: np.ndarray, goal_body: np.ndarray, *, step_m: float, order: 
     return None
 
 
+def arm_can(env: SimEnv, primitive: Primitive) -> bool:
+    """Whether the arm can make ``primitive`` from where it is (the IK has a solution)."""
+    robot = env.sim.robot
+    target = robot.tip_target + np.asarray(env.sim.steps.arm_delta(primitive))
+    return robot.solve_ik(target) is not None
+
+
 class Expert:
     """Base class: ``reset(env)`` then ``act(env)`` once per step."""
 
@@ -159,7 +166,8 @@ class TableUncoverExpert(Expert):
     def _reach(self, env: SimEnv) -> Primitive | None:
         robot = env.sim.robot
         goal = env.sim.base_pose().to_body(env.sim.scene.grasp_point())
-        return reach(robot.tip_target, goal, step_m=env.sim.steps.arm_translation_m)
+        action = reach(robot.tip_target, goal, step_m=env.sim.steps.arm_translation_m)
+        return action if action is None or arm_can(env, action) else None
 
     def _grasp(self, env: SimEnv) -> Primitive | None:
         return None if env.sim.holding else P.GRASP
@@ -219,16 +227,22 @@ class CurtainOpenExpert(Expert):
         seam = np.array([scene.near_x + self.reach_through_m, scene.centre_y, 0.0])
         goal = pose.to_body(seam)
         goal[2] = robot.tip_target[2]
-        return reach(robot.tip_target, goal, step_m=env.sim.steps.arm_translation_m, order="yx")
+        action = reach(robot.tip_target, goal, step_m=env.sim.steps.arm_translation_m, order="yx")
+        return action if action is None or arm_can(env, action) else None
 
     def _push_arm(self, env: SimEnv) -> Primitive | None:
         # push at least push_arm_steps; go on (up to the arm's reach) until it is open
         if self.counter >= self.push_arm_steps and env.stages["open"]:
             return None
+        if not arm_can(env, P.ARM_RIGHT):
+            return None  # at the arm's reach: the body takes over
         return self.repeat(P.ARM_RIGHT, self.push_arm_steps + 3)
 
     def _push_body(self, env: SimEnv) -> Primitive | None:
-        return self.repeat(P.BODY_RIGHT, self.push_body_steps)
+        # the body carries the arm further right while the passage is still too narrow
+        if self.counter >= self.push_body_steps and env.stages["open"]:
+            return None
+        return self.repeat(P.BODY_RIGHT, self.push_body_steps + 3)
 
     def _walk(self, env: SimEnv) -> Primitive | None:
         return None if env.success else P.BODY_FORWARD

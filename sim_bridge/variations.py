@@ -72,11 +72,19 @@ def draw_params(
         lateral = rng.uniform(-1.0, 1.0)
         heading = math.radians(rng.uniform(-20.0, 20.0))
     elif variation == "size":
+        area = 1.0
         if task == "curtain_open":
+            # the panels keep their node count: spring stiffness scales with the mass,
+            # so sqrt(k N / M) stays put and the cloth is as stable as the default
             scale = (rng.uniform(0.75, 0.85), rng.uniform(0.7, 0.8))
+            area = scale[0] * scale[1]
         else:
-            scale = (1.0, rng.uniform(1.4, 1.8))
-        material = replace(material, mass_kg=material.mass_kg * scale[0] * scale[1])
+            scale = (1.0, rng.uniform(1.4, 1.8))  # more nodes across: N grows with M
+        material = replace(
+            material,
+            mass_kg=material.mass_kg * scale[0] * scale[1],
+            stiffness=material.stiffness * area,
+        )
     elif variation == "material":
         colour = MATERIAL_COLOURS[int(rng.integers(len(MATERIAL_COLOURS)))]
         material = replace(

@@ -136,6 +136,11 @@ def test_size_and_material_variations_change_the_cloth_stably():
         # stability rule of thumb sqrt(k N / M) dt <= 1 for the default 12x12 grid at 240 Hz
         k, m = mat.material.stiffness, mat.material.mass_kg
         assert math.sqrt(k * 144 / m) / 240 <= 1.0
+        # the smaller curtain keeps its 12x18 nodes per panel: k / M must not grow
+        small = draw_params("curtain_open", "size", seed, material=base, distance_m=1.7)
+        assert small.size_scale[0] < 1.0
+        ratio = small.material.stiffness / small.material.mass_kg
+        assert ratio <= base.stiffness / base.mass_kg + 1e-9
     with pytest.raises(ConfigError, match="variation"):
         draw_params("gap_cover", "windy", 0, material=base, distance_m=1.7)
 

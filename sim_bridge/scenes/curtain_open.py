@@ -84,7 +84,7 @@ class CurtainOpen(Scene):
         width = PANEL_WIDTH_M * params.size_scale[1]
         height = PANEL_HEIGHT_M * params.size_scale[0]
         nx = resolution
-        ny = max(4, round(resolution * height / width))
+        ny = max(4, round(resolution * PANEL_HEIGHT_M / PANEL_WIDTH_M))  # fixed by the size
         top = ROD_Z_M - 0.03
         # the grid's x runs along world y, its y along world z (rotations about x then z)
         orn = world.p.getQuaternionFromEuler((math.pi / 2, 0.0, math.pi / 2))
