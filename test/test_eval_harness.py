@@ -222,3 +222,17 @@ def test_a_dead_worker_stops_the_run_and_the_rerun_resumes(tmp_path, demos, monk
     again = evaluate(config, env_factory=dying_env, demos=demos, progress=False)
     assert again.complete
     assert sorted(t["index"] for t in again.trials) == [0, 1, 2, 3]
+
+
+def test_resume_refuses_other_demonstrations(tmp_path, demos):
+    from dataclasses import replace
+
+    def with_bag(digest):
+        bags = [{"name": "ep0", "sha256": digest}]
+        return replace(demos, provenance={**demos.provenance, "bags": bags})
+
+    config = _config(tmp_path, method="state_only", trials=1)
+    evaluate(config, demos=with_bag("aa"), progress=False)
+    evaluate(replace(config, bags="/elsewhere"), demos=with_bag("aa"), progress=False)  # moved
+    with pytest.raises(ConfigError, match="demonstrations differ"):
+        evaluate(config, demos=with_bag("bb"), progress=False)

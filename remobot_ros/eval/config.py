@@ -33,8 +33,9 @@ ENVIRONMENTS: dict[str, str] = {
 DEFAULT_DATASETS: dict[str, str] = {"sim": "bags", "toy": "toy"}
 #: The sweeps of :mod:`remobot_ros.eval.sweeps`.
 SWEEP_KINDS: tuple[str, ...] = ("demos", "kl", "variations")
-#: Fields that do not change results (left out of a run's fingerprint).
-NON_RESULT_FIELDS = frozenset({"workers", "out"})
+#: Fields that do not change results (left out of a run's fingerprint). The bags'
+#: folder is a location: the bags' digests are compared instead (runner._check_resume).
+NON_RESULT_FIELDS = frozenset({"workers", "out", "bags"})
 
 
 def eval_seed(run_seed: int, index: int) -> int:
@@ -108,7 +109,7 @@ class EvalConfig:
         )
 
     def fingerprint(self) -> dict[str, Any]:
-        """The fields that determine the results (all but ``workers`` and ``out``)."""
+        """The fields that determine the results (all but ``workers``, ``out``, ``bags``)."""
         return {k: v for k, v in to_dict(self).items() if k not in NON_RESULT_FIELDS}
 
     def seeds(self) -> list[int]:

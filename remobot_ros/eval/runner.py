@@ -342,13 +342,19 @@ def _check_resume(out_dir: Path, header: dict[str, Any]) -> None:
     for key in ("encoder_id", "policy"):
         if old.get(key) != header[key]:
             diff.append(f"{key} differs")
-    if old.get("demonstrations", {}).get("episodes") != header["demonstrations"]["episodes"]:
-        diff.append("the demonstrations differ")
+    if _demo_identity(old.get("demonstrations", {})) != _demo_identity(header["demonstrations"]):
+        diff.append("the demonstrations differ (episodes or bag digests)")
     if diff:
         raise ConfigError(
             f"{out_dir} holds results of another configuration ({'; '.join(diff)}): "
             "choose another --out or remove that folder"
         )
+
+
+def _demo_identity(summary: dict[str, Any]) -> tuple[Any, Any]:
+    """What identifies a run's demonstrations: the episodes used and the source bags' digests."""
+    bags = summary.get("provenance", {}).get("bags") or []
+    return summary.get("episodes"), [(b.get("name"), b.get("sha256")) for b in bags]
 
 
 def _finish(result: RunResult) -> None:
@@ -396,6 +402,7 @@ def evaluate(
         "session": {  # how this invocation ran; not part of the run's identity
             "workers": workers,
             "out": str(config.out),
+            "bags": str(config.bags),
             "python": platform.python_version(),
             "numpy": np.__version__,
         },
