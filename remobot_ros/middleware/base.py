@@ -231,6 +231,11 @@ class Context(abc.ABC):
         """The node clock in nanoseconds since the epoch (system time, as ROS by default)."""
         return time.time_ns()
 
+    def _check_open(self) -> None:
+        """Raise :class:`MiddlewareError` when the node has been shut down."""
+        if not self.ok():
+            raise MiddlewareError(f"node {self.node_name!r} is shut down")
+
     # -- entities -------------------------------------------------------------------
     @property
     @abc.abstractmethod

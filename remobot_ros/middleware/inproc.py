@@ -142,10 +142,6 @@ class InprocContext(Context):
     def logger(self) -> Logger:
         return self._logger
 
-    def _check_open(self) -> None:
-        if not self._ok:
-            raise MiddlewareError(f"node {self.node_name!r} is shut down")
-
     def create_publisher(
         self, topic: str, kind: MessageKind, *, qos: QoS = DEFAULT_QOS
     ) -> _Publisher:
