@@ -12,6 +12,7 @@ policy_node:
     l: 5  # L: size of the trajectory-filtered set A
     max_steps: 0  # stop after this many decisions (0: no limit)
     wait_for_executed: true  # decide only after remobot/executed (lockstep)
+    wait_for_subscriber: true  # decide only while remobot/command has a subscriber (else the command is lost)
     settle_s: 0.5  # without acknowledgements: wait this long after a command
     ack_timeout_s: 15.0  # warn and fall back to settle_s if no remobot/executed comes within this time
     stamp_tolerance_s: 0.02  # accept frames stamped this much before the acknowledgement arrived (latency)

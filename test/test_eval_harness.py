@@ -236,3 +236,50 @@ def test_resume_refuses_other_demonstrations(tmp_path, demos):
     evaluate(replace(config, bags="/elsewhere"), demos=with_bag("aa"), progress=False)  # moved
     with pytest.raises(ConfigError, match="demonstrations differ"):
         evaluate(config, demos=with_bag("bb"), progress=False)
+
+
+def test_a_finished_run_is_not_rewritten_on_resume(tmp_path, demos, monkeypatch):
+    """Rerunning a finished run keeps the summary (and git commit) of the session that ran it."""
+    config = _config(tmp_path, method="remobot", trials=2)
+    first = evaluate(config, demos=demos, progress=False)
+    before = (first.out_dir / "result.json").read_bytes()
+    monkeypatch.setattr(records, "git_commit", lambda *a, **k: {"commit": "f" * 40, "dirty": False})
+    again = evaluate(config, demos=demos, progress=False)
+    assert (first.out_dir / "result.json").read_bytes() == before
+    assert _strip(again.trials) == _strip(first.trials)
+
+
+def test_a_resumed_run_records_where_it_started(tmp_path, demos, monkeypatch):
+    config = _config(tmp_path, method="remobot", trials=3)
+    monkeypatch.setattr(records, "git_commit", lambda *a, **k: {"commit": "a" * 40, "dirty": False})
+    first = evaluate(config, demos=demos, progress=False)
+    jsonl = first.out_dir / "trials.jsonl"
+    jsonl.write_text("".join(jsonl.read_text().splitlines(keepends=True)[:1]))
+    monkeypatch.setattr(records, "git_commit", lambda *a, **k: {"commit": "b" * 40, "dirty": False})
+    evaluate(config, demos=demos, progress=False)
+    result = records.read_json(first.out_dir / "result.json")
+    assert result["git"]["commit"] == "b" * 40
+    assert result["git_started"]["commit"] == "a" * 40
+    assert len(result["trials"]) == 3
+
+
+def test_git_dirty_ignores_results_and_prose(tmp_path):
+    import subprocess
+
+    def git(*args):
+        subprocess.run(["git", "-C", str(tmp_path), *args], check=True, capture_output=True)
+
+    git("init", "-q")
+    (tmp_path / "results").mkdir()
+    (tmp_path / "results" / "r.json").write_text("{}")
+    (tmp_path / "code.py").write_text("x = 1\n")
+    (tmp_path / "notes.md").write_text("a\n")
+    git("add", ".")
+    git("-c", "user.name=t", "-c", "user.email=t@example.invalid", "commit", "-q", "-m", "c")
+    assert records.git_commit(tmp_path)["dirty"] is False
+    (tmp_path / "results" / "r.json").write_text('{"a": 1}')
+    (tmp_path / "notes.md").write_text("b\n")
+    (tmp_path / "untracked.py").write_text("")
+    assert records.git_commit(tmp_path)["dirty"] is False
+    (tmp_path / "code.py").write_text("x = 2\n")
+    assert records.git_commit(tmp_path)["dirty"] is True

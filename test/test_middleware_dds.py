@@ -194,6 +194,18 @@ def test_pub_sub_in_one_process_with_timer_and_threaded_shutdown():
     a.shutdown()
 
 
+def test_subscription_count_follows_discovery_and_shutdown():
+    a, b = _ctx("counter_pub"), _ctx("counter_sub")
+    pub = a.create_publisher("counted", "string")
+    assert pub.get_subscription_count() == 0
+    b.create_subscription("counted", "string", lambda m: None)
+    assert a.spin_until(lambda: pub.get_subscription_count() == 1, timeout_s=10.0)
+    b.shutdown()
+    assert a.spin_until(lambda: pub.get_subscription_count() == 0, timeout_s=10.0)
+    a.shutdown()
+    assert pub.get_subscription_count() == 0
+
+
 # -- two processes -----------------------------------------------------------------------
 ECHO_NODE = textwrap.dedent(
     """

@@ -302,3 +302,17 @@ def test_bad_messages_are_rejected_with_the_field_named(bus):
     images.publish(pixel([1, 2, 3]))
     assert ctx.spin_once(0.0)
     assert ok[0].data == b"\x01\x02\x03"
+
+
+def test_subscription_count_sees_every_context_on_the_bus(bus):
+    a = InprocContext(node_name="a", bus=bus)
+    b = InprocContext(node_name="b", bus=bus, namespace="other")
+    pub = a.create_publisher("chatter", "string")
+    assert pub.get_subscription_count() == 0
+    b.create_subscription("chatter", "string", lambda m: None)  # /other/chatter: not ours
+    assert pub.get_subscription_count() == 0
+    b.create_subscription("/chatter", "string", lambda m: None)
+    a.create_subscription("chatter", "string", lambda m: None)
+    assert pub.get_subscription_count() == 2
+    b.shutdown()
+    assert pub.get_subscription_count() == 1

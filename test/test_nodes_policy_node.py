@@ -156,3 +156,50 @@ class _Other:
 
     def encode(self, images):
         return np.zeros((len(images), 3), dtype=np.float32)
+
+
+def test_decides_only_once_the_command_topic_has_a_subscriber(bag_dir, caplog):
+    """A command sent before the executor subscribed would be lost (and in the history)."""
+    bus = Bus()
+    robot = open_backend("inproc", node_name="robot", bus=bus)
+    ctx = open_backend("inproc", node_name="policy_node", bus=bus)
+    image = robot.create_publisher(IMAGE_TOPIC, "image")
+    node = PolicyNode(ctx, PolicyNodeConfig(dataset=str(bag_dir)))
+    frame = synthetic_frame(0, seed=0, height=H, width=W)
+
+    def show() -> None:
+        header = Header(stamp=Time.from_ns(time.time_ns()), frame_id="body_camera")
+        image.publish(image_from_rgb(frame, Image, header=header))
+        while ctx.spin_once(0.0) or robot.spin_once(0.0):
+            pass
+
+    with caplog.at_level(logging.WARNING):
+        show()
+        show()
+    assert node.last_decision is None
+    assert node.loop.steps == 0
+    assert node.skipped_for_subscriber >= 2
+    warnings = [r.getMessage() for r in caplog.records if "no subscriber" in r.getMessage()]
+    assert len(warnings) == 1
+    assert COMMAND_TOPIC in warnings[0]
+    commands: list[str] = []
+    robot.create_subscription(COMMAND_TOPIC, "string", lambda m: commands.append(m.data))
+    show()  # the resent frame
+    assert commands == [DEMOS[0][0].wire_name]
+    assert node.loop.steps == 1
+
+
+def test_wait_for_subscriber_off_decides_into_the_void(bag_dir):
+    bus = Bus()
+    robot = open_backend("inproc", node_name="robot", bus=bus)
+    ctx = open_backend("inproc", node_name="policy_node", bus=bus)
+    image = robot.create_publisher(IMAGE_TOPIC, "image")
+    node = PolicyNode(ctx, PolicyNodeConfig(dataset=str(bag_dir), wait_for_subscriber=False))
+    header = Header(stamp=Time.from_ns(time.time_ns()), frame_id="body_camera")
+    image.publish(
+        image_from_rgb(synthetic_frame(0, seed=0, height=H, width=W), Image, header=header)
+    )
+    while ctx.spin_once(0.0):
+        pass
+    assert node.loop.steps == 1
+    assert node.skipped_for_subscriber == 0

@@ -92,8 +92,17 @@ def read_jsonl(path: str | os.PathLike[str], *, repair: bool = False) -> list[di
     return records
 
 
+#: what "dirty" looks at: the whole checkout except results and prose, so results written
+#: into the repository by a running evaluation do not mark its later runs dirty
+_CODE_PATHSPEC = (":(top)", ":(top,exclude)results", ":(top,exclude)docs", ":(top,exclude)*.md")
+
+
 def git_commit(where: str | os.PathLike[str] | None = None) -> dict[str, Any] | None:
-    """``{"commit": sha, "dirty": bool}`` of the git checkout holding ``where``, or None."""
+    """``{"commit": sha, "dirty": bool}`` of the git checkout holding ``where``, or None.
+
+    ``dirty``: a tracked file other than ``results/``, ``docs/`` and markdown differs from
+    the commit (code, configuration, bags).
+    """
     where = Path(where) if where is not None else Path(__file__).resolve().parent
     try:
         sha = subprocess.run(
@@ -104,7 +113,16 @@ def git_commit(where: str | os.PathLike[str] | None = None) -> dict[str, Any] | 
             check=True,
         ).stdout.strip()
         status = subprocess.run(
-            ["git", "-C", str(where), "status", "--porcelain", "--untracked-files=no"],
+            [
+                "git",
+                "-C",
+                str(where),
+                "status",
+                "--porcelain",
+                "--untracked-files=no",
+                "--",
+                *_CODE_PATHSPEC,
+            ],
             capture_output=True,
             text=True,
             timeout=20,

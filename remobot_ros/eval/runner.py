@@ -327,13 +327,16 @@ def summarise(header: dict[str, Any], trials: list[dict[str, Any]]) -> dict[str,
     }
 
 
-def _check_resume(out_dir: Path, header: dict[str, Any]) -> None:
-    """Write ``run.json``, or check that the one there describes the same run."""
+def _check_resume(out_dir: Path, header: dict[str, Any]) -> dict[str, Any] | None:
+    """Write ``run.json``, or check that the one there describes the same run.
+
+    Returns the header already there (a resumed run), or None (a new run).
+    """
     path = out_dir / "run.json"
     if not path.exists():
         records.write_json_atomic(path, header)
-        return
-    old = records.read_json(path)
+        return None
+    old: dict[str, Any] = records.read_json(path)
     diff = [
         f"{name}: {old.get('config', {}).get(name)!r} -> {value!r}"
         for name, value in header["config"].items()
@@ -349,6 +352,7 @@ def _check_resume(out_dir: Path, header: dict[str, Any]) -> None:
             f"{out_dir} holds results of another configuration ({'; '.join(diff)}): "
             "choose another --out or remove that folder"
         )
+    return old
 
 
 def _demo_identity(summary: dict[str, Any]) -> tuple[Any, Any]:
@@ -407,12 +411,17 @@ def evaluate(
             "numpy": np.__version__,
         },
     }
-    _check_resume(out_dir, header)
+    first = _check_resume(out_dir, header)
     jsonl = out_dir / "trials.jsonl"
     previous = records.read_jsonl(jsonl, repair=True)
     finished = {t["index"]: t for t in previous if t.get("error") is None}
     jobs = [(i, s) for i, s in enumerate(config.seeds()) if i not in finished]
     trials = list(finished.values())
+    if not jobs and (out_dir / "result.json").exists():
+        # nothing to run: keep the summary as written by the sessions that ran the trials
+        return RunResult(out_dir=out_dir, header=header, trials=trials, errors=[])
+    if first is not None and first.get("git") != header["git"]:
+        header["git_started"] = first.get("git")  # trials before this session ran there
     errors: list[dict[str, Any]] = []
     bar = (
         ProgressBar(total=config.trials, label=config.run_name, done=len(finished))

@@ -193,6 +193,10 @@ class Publisher(Protocol):
 
     def publish(self, msg: Any) -> None: ...
 
+    def get_subscription_count(self) -> int:
+        """Matched subscriptions now (rclpy's name); a message published at 0 reaches nobody."""
+        ...
+
 
 class Subscription(Protocol):
     topic: str

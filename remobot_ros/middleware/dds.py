@@ -124,6 +124,12 @@ class _Publisher:
             raise MiddlewareError(f"publisher on {self.topic!r}: node is shut down")
         writer.write(self.convert(msg))
 
+    def get_subscription_count(self) -> int:
+        writer = self.writer
+        if writer is None or not self.owner.ok():
+            return 0
+        return int(writer.get_publication_matched_status().current_count)
+
 
 @dataclass(eq=False)
 class _Subscription:

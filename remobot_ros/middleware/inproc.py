@@ -57,6 +57,9 @@ class _Publisher:
             raise MiddlewareError(f"publisher on {self.topic!r} is closed")
         self.bus.deliver(self, to_neutral(self.kind, msg))
 
+    def get_subscription_count(self) -> int:
+        return self.bus.subscription_count(self.topic)
+
 
 class Bus:
     """The topics of one process; contexts opened on the same bus talk to each other."""
@@ -93,6 +96,11 @@ class Bus:
                 )
                 for seq, msg in replay:
                     sub.context._enqueue(sub, seq, msg)
+
+    def subscription_count(self, topic: str) -> int:
+        """Subscriptions on ``topic`` (absolute name) in every context on this bus."""
+        with self._lock:
+            return len(self._subs.get(topic, []))
 
     def remove(self, entity: _Publisher | _Subscription) -> None:
         with self._lock:

@@ -118,6 +118,9 @@ class _Publisher:
     def publish(self, msg: Any) -> None:
         self.publisher.publish(to_ros(self.kind, msg, self.cls))
 
+    def get_subscription_count(self) -> int:
+        return int(self.publisher.get_subscription_count())
+
 
 @dataclass(eq=False)
 class _Subscription:

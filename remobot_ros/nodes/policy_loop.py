@@ -49,6 +49,9 @@ class PolicyNodeConfig:
     l: int = option(5, "L: size of the trajectory-filtered set A")  # noqa: E741 - the paper's L
     max_steps: int = option(0, "stop after this many decisions (0: no limit)")
     wait_for_executed: bool = option(True, "decide only after remobot/executed (lockstep)")
+    wait_for_subscriber: bool = option(
+        True, "decide only while remobot/command has a subscriber (else the command is lost)"
+    )
     settle_s: float = option(0.5, "without acknowledgements: wait this long after a command")
     ack_timeout_s: float = option(
         15.0, "warn and fall back to settle_s if no remobot/executed comes within this time"

@@ -154,6 +154,8 @@ class PolicyNode:
         self.loop = PolicyLoop(encoder=self.parts.encoder, policy=self.parts.policy, config=config)
         self.last_decision: Decision | None = None
         self.bad_images = 0
+        self.skipped_for_subscriber = 0  # frames and timer ticks skipped: nobody subscribed
+        self._subscriber_seen = False
         self._episode = -1  # newest episode index seen on remobot/episode
         self._warned: set[str] = set()
         self._frames = None
@@ -181,6 +183,8 @@ class PolicyNode:
 
     # -- callbacks ------------------------------------------------------------------
     def on_image(self, msg: Image) -> None:
+        if not self._command_heard():
+            return
         try:
             rgb = image_to_rgb(msg)
             stamp_ns = msg.header.stamp.to_ns()
@@ -220,6 +224,8 @@ class PolicyNode:
             )
 
     def on_timer(self) -> None:
+        if not self._command_heard():
+            return
         decision = self.loop.poll(self.ctx.now_ns())
         if decision is not None:
             self._act(decision)
@@ -254,6 +260,27 @@ class PolicyNode:
         view = compose_debug_view(np.asarray(rgb), retrieved, lines)
         header = Header(stamp=Time.from_ns(decision.frame_stamp_ns), frame_id="debug")
         self.debug_pub.publish(image_from_rgb(view, Image, header=header))
+
+    def _command_heard(self) -> bool:
+        """Whether a command published now reaches someone (see ``wait_for_subscriber``).
+
+        A command published before the executor's subscription is matched is lost, and
+        the policy would have put it into its history. Until a subscriber appears the node
+        decides nothing; the frame it skips comes again (the sim bridge resends it while
+        idle, a camera streams).
+        """
+        if not self.config.wait_for_subscriber or self.command_pub.get_subscription_count() > 0:
+            if self.skipped_for_subscriber and not self._subscriber_seen:
+                self.log.info(f"{COMMAND_TOPIC} has a subscriber: deciding")
+            self._subscriber_seen = True
+            return True
+        self.skipped_for_subscriber += 1
+        self._warn_once(
+            f"no subscriber on {COMMAND_TOPIC} yet (is the executor or sim_bridge running, on "
+            "the same ROS_DOMAIN_ID?): not deciding until one appears; set "
+            "wait_for_subscriber:=false to decide anyway"
+        )
+        return False
 
     def _warn_once(self, text: str) -> None:
         """Warn the first time a kind of problem happens, then log at debug level."""
