@@ -7,6 +7,7 @@
     remobot eval --task table_uncover --method remobot --smoke           # CI: two trials
     remobot eval sweep --kind demos --task all --out results/sim
     remobot eval report results/sim --variation default --demos 20
+    remobot eval replay results/sim/table_uncover/bc/default-k10-l5-d20-s0   # 1st failure
 
 ``--task`` and ``--method`` take one name, a comma-separated list or ``all``.
 Every run is resumable: rerun the same command after a crash.
@@ -61,6 +62,23 @@ def register(subparsers: Any) -> None:
         report.add_argument(f"--{name}", default=None, help=f"only runs with this {name}")
     report.add_argument("--no-plot", action="store_true", help="skip the PNG figure")
     report.set_defaults(func=_report)
+
+    replay = sub.add_parser(
+        "replay",
+        help="run one trial of a finished run again and draw it (GIF, filmstrip PNG)",
+        description="Replays trial N (default: the run's first failure) with the run's "
+        "method and demonstrations, writes episode.gif, filmstrip.png and replay.json, "
+        "and says whether the replay repeated the recorded primitives.",
+    )
+    replay.add_argument("run", help="a run folder: <out>/<task>/<method>/<variation>-k..")
+    replay.add_argument(
+        "--trial", type=int, default=None, help="trial index (default: the 1st failure)"
+    )
+    replay.add_argument("--out", default=None, help="folder (default: out/replay/<run>-trialNNN)")
+    replay.add_argument("--bags", default=None, help="root of the bags (default: the run's)")
+    replay.add_argument("--panel-width", type=int, default=320, help="picture width in the GIF")
+    replay.add_argument("--quiet", action="store_true", help="no line per step")
+    replay.set_defaults(func=_replay)
 
 
 def _lists(args: argparse.Namespace) -> tuple[list[str], list[str]]:
@@ -153,3 +171,31 @@ def _report(args: argparse.Namespace) -> int:
     path = write_report(results, args.root, plot=not args.no_plot)
     print(path.read_text(encoding="utf-8"))
     return 0
+
+
+def _replay(args: argparse.Namespace) -> int:
+    from remobot_ros.eval.replay import replay_trial
+
+    result = replay_trial(
+        args.run,
+        args.trial,
+        out=args.out,
+        bags=args.bags,
+        panel_width=args.panel_width,
+        progress=None if args.quiet else print,
+    )
+    r = result.recorded
+    verdict = "success" if result.replayed["success"] else "no success"
+    print(
+        f"trial {r['index']} (seed {r['seed']}): {verdict} after {result.replayed['steps']} steps; "
+        f"wrote {result.gif}, {result.filmstrip}, {result.out_dir / 'replay.json'}"
+    )
+    if result.reproduced:
+        print("the replay repeated the recorded primitives exactly")
+        return 0
+    print(
+        f"the replay differs from the recorded trial from step {result.first_difference} on "
+        "(the code changed since the run? replay.json has both)",
+        file=sys.stderr,
+    )
+    return 1

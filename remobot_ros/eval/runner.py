@@ -73,9 +73,20 @@ def env_factory_spec(config: EvalConfig) -> str:
 
 
 def run_episode(
-    env: Any, policy: Any, encoder: Any, *, seed: int, max_steps: int, stages: tuple[str, ...]
+    env: Any,
+    policy: Any,
+    encoder: Any,
+    *,
+    seed: int,
+    max_steps: int,
+    stages: tuple[str, ...],
+    on_step: Callable[[int, np.ndarray, dict[str, Any], str | None], None] | None = None,
 ) -> dict[str, Any]:
     """One episode: encode each frame, act, step, until terminated or truncated.
+
+    ``on_step(step, obs, info, primitive)`` sees each state: step 0 after the reset
+    (primitive None), then each primitive's wire name with the state it led to
+    (``remobot eval replay`` draws them).
 
     Returns:
         ``{"seed", "stages" {name: bool}, "success", "steps", "terminated",
@@ -97,6 +108,8 @@ def run_episode(
             reached[name] = reached[name] or bool(got[name])
 
     merge(info)
+    if on_step is not None:
+        on_step(0, obs, info, None)
     actions: list[str] = []
     terminated = truncated = False
     while not (terminated or truncated):
@@ -109,6 +122,8 @@ def run_episode(
         terminated, truncated = bool(terminated), bool(truncated)
         actions.append(action.wire_name)
         merge(info)
+        if on_step is not None:
+            on_step(len(actions), obs, info, action.wire_name)
     success = bool(info.get("success", False)) or reached[stages[-1]]
     reached[stages[-1]] = success
     return {
@@ -345,7 +360,7 @@ def _check_resume(out_dir: Path, header: dict[str, Any]) -> dict[str, Any] | Non
     for key in ("encoder_id", "policy"):
         if old.get(key) != header[key]:
             diff.append(f"{key} differs")
-    if _demo_identity(old.get("demonstrations", {})) != _demo_identity(header["demonstrations"]):
+    if demo_identity(old.get("demonstrations", {})) != demo_identity(header["demonstrations"]):
         diff.append("the demonstrations differ (episodes or bag digests)")
     if diff:
         raise ConfigError(
@@ -355,7 +370,7 @@ def _check_resume(out_dir: Path, header: dict[str, Any]) -> dict[str, Any] | Non
     return old
 
 
-def _demo_identity(summary: dict[str, Any]) -> tuple[Any, Any]:
+def demo_identity(summary: dict[str, Any]) -> tuple[Any, Any]:
     """What identifies a run's demonstrations: the episodes used and the source bags' digests."""
     bags = summary.get("provenance", {}).get("bags") or []
     return summary.get("episodes"), [(b.get("name"), b.get("sha256")) for b in bags]
