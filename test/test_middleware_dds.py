@@ -14,6 +14,7 @@ import sys
 import textwrap
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -289,42 +290,17 @@ def test_string_and_image_between_two_processes():
 
 
 # A ROS 2 user's program: cyclonedds and its IdlStruct only, no project code.
-PLAIN_CYCLONEDDS = textwrap.dedent(
+#: the peer's own message types (test/plain_ros_peer_types.py), then its code
+PLAIN_TYPES = Path(__file__).with_name("plain_ros_peer_types.py").read_text()
+PLAIN_CYCLONEDDS = PLAIN_TYPES + textwrap.dedent(
     """
     import hashlib, json, os, sys, time
-    from dataclasses import dataclass, field
     from cyclonedds.core import Policy, Qos
     from cyclonedds.domain import DomainParticipant
-    from cyclonedds.idl import IdlStruct
-    from cyclonedds.idl.types import int32, sequence, uint8, uint32
     from cyclonedds.pub import DataWriter
     from cyclonedds.sub import DataReader
     from cyclonedds.topic import Topic
     from cyclonedds.util import duration
-
-    @dataclass
-    class Time_(IdlStruct, typename="builtin_interfaces::msg::dds_::Time_"):
-        sec: int32 = 0
-        nanosec: uint32 = 0
-
-    @dataclass
-    class Header_(IdlStruct, typename="std_msgs::msg::dds_::Header_"):
-        stamp: Time_ = field(default_factory=Time_)
-        frame_id: str = ""
-
-    @dataclass
-    class String_(IdlStruct, typename="std_msgs::msg::dds_::String_"):
-        data: str = ""
-
-    @dataclass
-    class Image_(IdlStruct, typename="sensor_msgs::msg::dds_::Image_"):
-        header: Header_ = field(default_factory=Header_)
-        height: uint32 = 0
-        width: uint32 = 0
-        encoding: str = ""
-        is_bigendian: uint8 = 0
-        step: uint32 = 0
-        data: sequence[uint8] = field(default_factory=list)
 
     command = sys.argv[1]
     qos = Qos(Policy.Reliability.Reliable(duration(milliseconds=100)),

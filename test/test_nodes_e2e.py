@@ -216,42 +216,17 @@ def test_two_processes_over_dds_complete_the_episode(built, seed, replayed, tmp_
 
 
 # -- interop with a plain cyclonedds program ------------------------------------------------
-PLAIN_CLIENT = textwrap.dedent(
+#: the peer's own message types (test/plain_ros_peer_types.py), then its code
+PLAIN_TYPES = Path(__file__).with_name("plain_ros_peer_types.py").read_text()
+PLAIN_CLIENT = PLAIN_TYPES + textwrap.dedent(
     """
     import json, os, sys, time
-    from dataclasses import dataclass, field
     from cyclonedds.core import Policy, Qos
     from cyclonedds.domain import DomainParticipant
-    from cyclonedds.idl import IdlStruct
-    from cyclonedds.idl.types import int32, sequence, uint8, uint32
     from cyclonedds.pub import DataWriter
     from cyclonedds.sub import DataReader
     from cyclonedds.topic import Topic
     from cyclonedds.util import duration
-
-    @dataclass
-    class Time_(IdlStruct, typename="builtin_interfaces::msg::dds_::Time_"):
-        sec: int32 = 0
-        nanosec: uint32 = 0
-
-    @dataclass
-    class Header_(IdlStruct, typename="std_msgs::msg::dds_::Header_"):
-        stamp: Time_ = field(default_factory=Time_)
-        frame_id: str = ""
-
-    @dataclass
-    class String_(IdlStruct, typename="std_msgs::msg::dds_::String_"):
-        data: str = ""
-
-    @dataclass
-    class Image_(IdlStruct, typename="sensor_msgs::msg::dds_::Image_"):
-        header: Header_ = field(default_factory=Header_)
-        height: uint32 = 0
-        width: uint32 = 0
-        encoding: str = ""
-        is_bigendian: uint8 = 0
-        step: uint32 = 0
-        data: sequence[uint8] = field(default_factory=list)
 
     qos = Qos(Policy.Reliability.Reliable(duration(milliseconds=100)),
               Policy.History.KeepLast(10), Policy.Durability.Volatile,
