@@ -48,6 +48,11 @@ def test_replay_repeats_the_recorded_trial_and_draws_it(state_only_run, tmp_path
     assert saved["reproduced"] is True
     assert saved["first_difference"] is None
     assert saved["recorded"]["index"] == 1
+    assert len(saved["decisions"]) == recorded["steps"]
+    first = saved["decisions"][0]
+    assert first["from"].startswith("demo ")
+    assert len(first["candidates"]) == 10  # G, K = 10
+    assert "<- demo " in lines[1]
 
 
 def test_default_trial_is_the_first_failure(state_only_run, tmp_path):

@@ -7,8 +7,9 @@ does that and writes, into its own folder (never into the run's):
 * ``episode.gif``: body camera beside the third-person view, one frame per state,
   captioned with the step, the primitive and the stages (the demo's layout);
 * ``filmstrip.png``: a few of those frames in a grid, for a page or an issue;
-* ``replay.json``: the recorded and the replayed trial and the first step where their
-  primitives differ (``null``: the replay is the recorded episode).
+* ``replay.json``: the recorded and the replayed trial, the first step where their
+  primitives differ (``null``: the replay is the recorded episode), and each
+  decision's explanation (for retrieval: the demonstration state it came from and G).
 
 A difference means the code changed since the run (the run's git commit is in
 ``replay.json``); the demonstrations are checked against the run's bag digests first.
@@ -120,6 +121,25 @@ def filmstrip(frames: list[np.ndarray], *, count: int = FILMSTRIP_FRAMES) -> np.
     return sheet
 
 
+def explain(policy: Any) -> dict[str, Any] | None:
+    """The policy's last decision as JSON-ready data (None when it cannot say).
+
+    Retrieval policies: the winning demonstration state (``from``: "demo E step S")
+    and G as (episode, step, in A, score) in rank order; baselines: their own explanation.
+    """
+    fn = getattr(policy, "explain", None)
+    if fn is None:
+        return None
+    why = fn()
+    if hasattr(why, "candidates"):  # a retrieval Explanation
+        return {
+            "from": f"demo {why.episode} step {why.step}",
+            "variant": why.variant,
+            "candidates": [[c.episode, c.step, c.in_a, c.score] for c in why.candidates],
+        }
+    return {k: v for k, v in dict(why).items() if k in ("neighbours", "action", "final_loss")}
+
+
 def default_out(header: dict[str, Any], index: int) -> Path:
     c = header["config"]
     name = f"{c['task']}-{c['method']}-{c['variation']}-k{c['k']}-l{c['l']}-d{c['demos']}"
@@ -181,6 +201,7 @@ def replay_trial(
     env = resolve(env_factory or header["env_factory"])(config.task, variation=config.variation)
     task = get_task(config.task)
     steps: list[StepRecord] = []
+    decisions: list[dict[str, Any] | None] = []
     reached = dict.fromkeys(task.stages, False)
 
     def on_step(step: int, obs: np.ndarray, info: dict[str, Any], primitive: str | None) -> None:
@@ -203,9 +224,12 @@ def replay_trial(
             external = np.asarray(env.render_external(width=panel_width, height=height))
         body = downscale(np.asarray(obs, dtype=np.uint8), panel_width)
         steps.append(StepRecord(status=status, body=body, external=external))
+        why = explain(policy) if primitive is not None else None
+        decisions.append(why)
         if progress is not None:
             marks = " ".join(f"{n}={'y' if v else 'n'}" for n, v in reached.items())
-            progress(f"step {step:3d} {primitive or 'reset':16s} {marks}")
+            source = f"  <- {why['from']}" if why and "from" in why else ""
+            progress(f"step {step:3d} {primitive or 'reset':16s} {marks}{source}")
 
     try:
         replayed = run_episode(
@@ -243,6 +267,7 @@ def replay_trial(
             "first_difference": diff,
             "recorded": trial,
             "replayed": replayed,
+            "decisions": decisions[1:],
             "files": {"gif": gif.name, "filmstrip": strip.name},
         },
     )
