@@ -174,3 +174,21 @@ def test_write_report(tmp_path):
     assert "| Table Uncover | **<ins>36/40</ins>** | 27/40 |" in text
     assert records.read_json(tmp_path / "report.json")["tasks"]["table_uncover"]["no_traj"]
     _png_ok(tmp_path / "success.png")
+
+
+def test_unfinished_runs_are_marked_in_every_table(tmp_path):
+    done = fake("gap_cover", "remobot", (40, 35, 31))
+    running = fake("gap_cover", "bc", (9, 9, 9), n=9, trials=40)
+    running["complete"] = False
+    row = success_table([done, running]).splitlines()[2]
+    assert row == "| Gap Cover | **<ins>31/40</ins>** | **9/9†** |"
+    assert "9/9†" in stage_table([done, running])
+    path = write_report([done, running], tmp_path, plot=False)
+    text = path.read_text()
+    assert "†: the run is not finished" in text
+    assert "gap_cover/bc` † 9 of 40 trials" in text
+    assert "gap_cover/remobot`\n" in text
+    assert "†" not in write_report([done], tmp_path, plot=False).read_text()
+    sweep = fake("gap_cover", "remobot", (3, 2, 1), n=3, k=10, l=3, trials=40)
+    sweep["complete"] = False
+    assert "1/3†" in sweep_table("kl", [done, sweep])

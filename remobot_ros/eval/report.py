@@ -50,8 +50,20 @@ def final_count(result: dict[str, Any]) -> Count:
     return int(result["summary"]["success"]), int(result["summary"]["n"])
 
 
-def cell(count: Count, *, bold: bool = False, underline: bool = False) -> str:
-    text = f"{count[0]}/{count[1]}"
+#: marks the cell of a run that has not finished all its trials (see :data:`PARTIAL_NOTE`)
+PARTIAL_MARK = "†"
+PARTIAL_NOTE = f"{PARTIAL_MARK}: the run is not finished; the count is over the trials so far."
+
+
+def partial(result: dict[str, Any]) -> bool:
+    """Whether a run has fewer finished trials than it asks for (or failed ones)."""
+    return not result.get("complete", False)
+
+
+def cell(
+    count: Count, *, bold: bool = False, underline: bool = False, incomplete: bool = False
+) -> str:
+    text = f"{count[0]}/{count[1]}{PARTIAL_MARK if incomplete else ''}"
     if underline:
         text = f"<ins>{text}</ins>"
     return f"**{text}**" if bold else text
@@ -131,7 +143,8 @@ def stage_table(results: Sequence[dict[str, Any]], *, reference: str = REFERENCE
                     continue
                 c = stage_counts(table[t, m])[s]
                 bold = m == reference or similar_to(c, ref[s] if ref else None)
-                row.append(cell(c, bold=bold, underline=c[0] == best[t, s]))
+                under = c[0] == best[t, s]
+                row.append(cell(c, bold=bold, underline=under, incomplete=partial(table[t, m])))
         rows.append(row)
     return markdown(header, rows)
 
@@ -152,7 +165,8 @@ def success_table(results: Sequence[dict[str, Any]], *, reference: str = REFEREN
                 row.append("-")
                 continue
             bold = m == reference or similar_to(counts[m], ref)
-            row.append(cell(counts[m], bold=bold, underline=counts[m][0] == top))
+            under = counts[m][0] == top
+            row.append(cell(counts[m], bold=bold, underline=under, incomplete=partial(table[t, m])))
         rows.append(row)
     return markdown(["Task", *(TITLES.get(m, m) for m in methods)], rows)
 
@@ -211,20 +225,28 @@ def write_report(
     Returns the markdown file's path.
     """
     folder = Path(folder)
-    text = "\n\n".join(
-        [
-            "# Evaluation results",
-            "Final success per task (bold: not significantly different from ReMoBot, "
-            "Fisher's exact test p >= 0.05; <ins>underlined</ins>: best):",
-            success_table(results),
-            "Per stage (bold and underline as above, stage by stage):",
-            stage_table(results),
-            "Fisher's exact test p-values of final success against ReMoBot:",
-            pvalue_table(results),
-            "Runs (folders relative to this file):",
-            "\n".join(sorted(f"- `{_relative(r.get('path'), folder)}`" for r in results)),
-        ]
-    )
+
+    def run_line(r: dict[str, Any]) -> str:
+        line = f"- `{_relative(r.get('path'), folder)}`"
+        if partial(r):
+            line += f" {PARTIAL_MARK} {r['summary']['n']} of {r['config']['trials']} trials"
+        return line
+
+    sections = [
+        "# Evaluation results",
+        "Final success per task (bold: not significantly different from ReMoBot, "
+        "Fisher's exact test p >= 0.05; <ins>underlined</ins>: best):",
+        success_table(results),
+        "Per stage (bold and underline as above, stage by stage):",
+        stage_table(results),
+        "Fisher's exact test p-values of final success against ReMoBot:",
+        pvalue_table(results),
+        "Runs (folders relative to this file):",
+        "\n".join(sorted(run_line(r) for r in results)),
+    ]
+    if any(partial(r) for r in results):
+        sections.insert(2, PARTIAL_NOTE)
+    text = "\n\n".join(sections)
     records.write_text_atomic(folder / "report.md", text + "\n")
     records.write_json_atomic(folder / "report.json", comparison(results))
     if plot:

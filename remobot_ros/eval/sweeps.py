@@ -23,7 +23,7 @@ from typing import Any
 from remobot_ros.errors import ConfigError
 from remobot_ros.eval import records
 from remobot_ros.eval.config import SWEEP_KINDS, EvalConfig
-from remobot_ros.eval.report import cell, final_count, markdown, similar_to
+from remobot_ros.eval.report import PARTIAL_NOTE, cell, final_count, markdown, partial, similar_to
 from remobot_ros.tasks import TASKS, VARIATIONS
 
 SWEEP_DEMOS: tuple[int, ...] = (1, 5, 10, 15, 20)
@@ -59,8 +59,12 @@ def _column(kind: str, config: dict[str, Any]) -> str:
 def sweep_table(kind: str, results: list[dict[str, Any]]) -> str:
     """The sweep's markdown table (see the module doc for bold and the layout)."""
     by_task: dict[str, dict[str, tuple[int, int]]] = {}
+    unfinished: set[tuple[str, str]] = set()
     for r in results:
-        by_task.setdefault(r["config"]["task"], {})[_column(kind, r["config"])] = final_count(r)
+        task, column = r["config"]["task"], _column(kind, r["config"])
+        by_task.setdefault(task, {})[column] = final_count(r)
+        if partial(r):
+            unfinished.add((task, column))
     if kind == "demos":
         columns = [f"{n} demos" for n in SWEEP_DEMOS]
         reference = None
@@ -79,6 +83,7 @@ def sweep_table(kind: str, results: list[dict[str, Any]]) -> str:
                 bold=reference is not None
                 and (c == reference or similar_to(by_task[t][c], by_task[t].get(reference))),
                 underline=by_task[t][c][0] == max(v[0] for v in by_task[t].values()),
+                incomplete=(t, c) in unfinished,
             )
             for c in columns
             if c in by_task[t]
@@ -97,6 +102,8 @@ def write_sweep_report(kind: str, results: list[dict[str, Any]], out: str | Path
     """Write ``<out>/sweeps/<kind>.md`` and ``.json`` (and ``.png`` for demos)."""
     folder = Path(out) / "sweeps"
     table = sweep_table(kind, results)
+    if any(partial(r) for r in results):
+        table += "\n\n" + PARTIAL_NOTE
     records.write_text_atomic(folder / f"{kind}.md", table + "\n")
     cells = [
         {"config": r["config"], "success": list(final_count(r)), "complete": r.get("complete")}
