@@ -89,7 +89,7 @@ def test_sweep_demos(tmp_path):
     ]
     assert main(argv) == 0
     table = (tmp_path / "sweeps" / "demos.md").read_text().splitlines()
-    assert table[0] == "| Task | 1 demos | 5 demos | 10 demos | 15 demos | 20 demos |"
+    assert table[0] == "| Task | 1 demo | 5 demos | 10 demos | 15 demos | 20 demos |"
     assert (tmp_path / "sweeps" / "demos.png").read_bytes()[:4] == b"\x89PNG"
     cells = records.read_json(tmp_path / "sweeps" / "demos.json")["cells"]
     assert [c["config"]["demos"] for c in cells] == [1, 5, 10, 15, 20]

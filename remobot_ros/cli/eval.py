@@ -61,6 +61,13 @@ def register(subparsers: Any) -> None:
     for name in ("variation", "demos", "k", "l", "seed", "encoder"):
         report.add_argument(f"--{name}", default=None, help=f"only runs with this {name}")
     report.add_argument("--no-plot", action="store_true", help="skip the PNG figure")
+    report.add_argument(
+        "--into",
+        default=None,
+        metavar="PAGE.md",
+        help="also fill the <!-- remobot:NAME --> blocks of a markdown page with the tables "
+        "(the main tables use --variation/--demos/--k/--l/--seed, default the paper's)",
+    )
     report.set_defaults(func=_report)
 
     replay = sub.add_parser(
@@ -170,6 +177,12 @@ def _report(args: argparse.Namespace) -> int:
         return 2
     path = write_report(results, args.root, plot=not args.no_plot)
     print(path.read_text(encoding="utf-8"))
+    if args.into:
+        from remobot_ros.eval.docs_tables import fill_file
+
+        settings = {k: v for k, v in filters.items() if v is not None and k != "encoder"}
+        changed = fill_file(args.into, args.root, settings)
+        print(f"{args.into}: {'tables updated' if changed else 'tables already current'}")
     return 0
 
 

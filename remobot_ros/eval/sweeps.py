@@ -48,9 +48,13 @@ def sweep_configs(kind: str, base: EvalConfig, *, tasks: list[str]) -> list[Eval
     return out
 
 
+def _demos_column(n: int) -> str:
+    return f"{n} demo" if n == 1 else f"{n} demos"
+
+
 def _column(kind: str, config: dict[str, Any]) -> str:
     if kind == "demos":
-        return f"{config['demos']} demos"
+        return _demos_column(config["demos"])
     if kind == "kl":
         return f"K={config['k']}, L={config['l']}"
     return str(config["variation"]).capitalize()
@@ -66,7 +70,7 @@ def sweep_table(kind: str, results: list[dict[str, Any]]) -> str:
         if partial(r):
             unfinished.add((task, column))
     if kind == "demos":
-        columns = [f"{n} demos" for n in SWEEP_DEMOS]
+        columns = [_demos_column(n) for n in SWEEP_DEMOS]
         reference = None
     elif kind == "kl":
         columns = [f"K={k}, L={size}" for k, size in SWEEP_KL]

@@ -1,0 +1,125 @@
+"""Keep a markdown page's result tables equal to the runs: ``remobot eval report --into``.
+
+A page marks where a table goes::
+
+    <!-- remobot:success -->
+    (replaced)
+    <!-- /remobot:success -->
+
+and :func:`fill` replaces what is between each pair with the table made from the runs
+under a results root. Blocks:
+
+* ``success``, ``stages``, ``pvalues``: the main tables of ``report.md`` (the runs with
+  the chosen variation, K, L, demonstrations and seed; default: the paper's);
+* ``sweep-demos``, ``sweep-kl``, ``sweep-variations``: the sweeps' tables, from ReMoBot's
+  runs with the other settings at the paper's values.
+
+A block without runs says which command makes them. An unknown block name, or an
+opening marker without its closing one, is an error naming it (nothing is written).
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from remobot_ros.errors import ConfigError
+from remobot_ros.eval.methods import REFERENCE_METHOD
+from remobot_ros.eval.report import (
+    PARTIAL_NOTE,
+    collect,
+    partial,
+    pvalue_table,
+    stage_table,
+    success_table,
+)
+from remobot_ros.eval.sweeps import SWEEP_DEMOS, SWEEP_KL, SWEEP_VARIATIONS, sweep_table
+
+#: the paper's settings: the main table's runs and every sweep's fixed values
+MAIN = {"variation": "default", "k": 10, "l": 5, "demos": 20, "seed": 0}
+_OPEN = re.compile(r"<!-- remobot:([a-z-]+) -->")
+
+
+def _main_runs(root: Path, settings: Mapping[str, Any]) -> list[dict[str, Any]]:
+    return collect(root, **settings)
+
+
+def _sweep_runs(root: Path, kind: str, settings: Mapping[str, Any]) -> list[dict[str, Any]]:
+    fixed = {**settings, "method": REFERENCE_METHOD}
+    if kind == "demos":
+        fixed.pop("demos")
+        runs = collect(root, **fixed)
+        return [r for r in runs if r["config"]["demos"] in SWEEP_DEMOS]
+    if kind == "kl":
+        fixed.pop("k")
+        fixed.pop("l")
+        runs = collect(root, **fixed)
+        return [r for r in runs if (r["config"]["k"], r["config"]["l"]) in SWEEP_KL]
+    fixed.pop("variation")
+    runs = collect(root, **fixed)
+    return [r for r in runs if r["config"]["variation"] in SWEEP_VARIATIONS]
+
+
+def block_text(name: str, root: str | Path, settings: Mapping[str, Any] | None = None) -> str:
+    """The markdown of block ``name`` (see the module doc) from the runs under ``root``."""
+    root = Path(root)
+    settings = {**MAIN, **(settings or {})}
+    if name in ("success", "stages", "pvalues"):
+        runs = _main_runs(root, settings)
+        if not runs:
+            return f"*No runs yet*: `remobot eval --task all --method all --out {root}`."
+        table = {"success": success_table, "stages": stage_table, "pvalues": pvalue_table}[name]
+        text = table(runs)
+    elif name.startswith("sweep-") and name[6:] in ("demos", "kl", "variations"):
+        kind = name[6:]
+        runs = _sweep_runs(root, kind, settings)
+        if not runs:
+            return f"*Not run yet*: `remobot eval sweep --kind {kind} --task all --out {root}`."
+        text = sweep_table(kind, runs)
+    else:
+        raise ConfigError(
+            f"unknown results block {name!r}: expected success, stages, pvalues, "
+            "sweep-demos, sweep-kl or sweep-variations"
+        )
+    if any(partial(r) for r in runs):
+        text += "\n\n" + PARTIAL_NOTE
+    return text
+
+
+def fill(text: str, root: str | Path, settings: Mapping[str, Any] | None = None) -> str:
+    """``text`` with every marked block replaced by its table (see the module doc)."""
+    out, pos = [], 0
+    for match in _OPEN.finditer(text):
+        if match.start() < pos:
+            continue  # an opening marker inside a block being replaced
+        name = match.group(1)
+        close = f"<!-- /remobot:{name} -->"
+        end = text.find(close, match.end())
+        if end < 0:
+            raise ConfigError(f"results block {name!r} has no closing marker {close!r}")
+        out.append(text[pos : match.end()])
+        out.append("\n" + block_text(name, root, settings) + "\n")
+        pos = end
+    out.append(text[pos:])
+    return "".join(out)
+
+
+def fill_file(
+    path: str | Path, root: str | Path, settings: Mapping[str, Any] | None = None
+) -> bool:
+    """Fill the blocks of the page at ``path`` in place (atomically); True if it changed."""
+    from remobot_ros.eval import records
+
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"--into {path}: no such file")
+    old = path.read_text(encoding="utf-8")
+    new = fill(old, root, settings)
+    if new != old:
+        records.write_text_atomic(path, new)
+    return new != old
+
+
+__all__ = ["MAIN", "block_text", "fill", "fill_file"]
