@@ -95,6 +95,18 @@ def test_sweep_demos(tmp_path):
     assert [c["config"]["demos"] for c in cells] == [1, 5, 10, 15, 20]
 
 
+def test_report_over_sweeps_shows_the_papers_settings(tmp_path, capsys):
+    """Five runs of one task and method (a sweep): report picks the 20-demo one and says so."""
+    test_sweep_demos(tmp_path)
+    capsys.readouterr()
+    assert main(["eval", "report", str(tmp_path), "--no-plot"]) == 0
+    captured = capsys.readouterr()
+    assert "several runs per task and method" in captured.err
+    assert "demos 20" in captured.err
+    runs = [line for line in (tmp_path / "report.md").read_text().splitlines() if "`" in line]
+    assert runs == ["- `table_uncover/state_only/default-k10-l5-d20-s0`"]
+
+
 def test_bad_flags_give_a_clear_error(tmp_path, capsys):
     assert main(["eval", "--task", "fold", "--env", "toy", "--out", str(tmp_path)]) == 2
     assert "unknown task 'fold'" in capsys.readouterr().err

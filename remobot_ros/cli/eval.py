@@ -175,6 +175,21 @@ def _report(args: argparse.Namespace) -> int:
     if not results:
         print(f"remobot eval report: no result.json under {args.root}", file=sys.stderr)
         return 2
+    if not any(filters.values()) and _several_per_cell(results):
+        from remobot_ros.eval.docs_tables import MAIN
+
+        results = collect(args.root, **MAIN)
+        chosen = ", ".join(f"{k} {v}" for k, v in MAIN.items())
+        print(
+            f"remobot eval report: several runs per task and method under {args.root} "
+            f"(sweeps): the tables show the paper's settings ({chosen}); choose others with "
+            "--variation, --demos, --k, --l, --seed",
+            file=sys.stderr,
+        )
+        if not results:
+            print("remobot eval report: no run has those settings", file=sys.stderr)
+            return 2
+        filters = dict(MAIN)
     path = write_report(results, args.root, plot=not args.no_plot)
     print(path.read_text(encoding="utf-8"))
     if args.into:
@@ -212,3 +227,8 @@ def _replay(args: argparse.Namespace) -> int:
         file=sys.stderr,
     )
     return 1
+
+
+def _several_per_cell(results: list[dict[str, Any]]) -> bool:
+    keys = [(r["config"]["task"], r["config"]["method"]) for r in results]
+    return len(set(keys)) < len(keys)
