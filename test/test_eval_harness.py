@@ -283,3 +283,38 @@ def test_git_dirty_ignores_results_and_prose(tmp_path):
     assert records.git_commit(tmp_path)["dirty"] is False
     (tmp_path / "code.py").write_text("x = 2\n")
     assert records.git_commit(tmp_path)["dirty"] is True
+
+
+def test_a_run_grows_and_shrinks_by_its_trial_count(tmp_path, demos):
+    """Trial i has the same seed whatever --trials says: 2 then 4 equals 4 at once."""
+    CALLS.clear()
+    small = evaluate(
+        _config(tmp_path / "g", method="remobot", trials=2),
+        env_factory=counting_env,
+        demos=demos,
+        progress=False,
+    )
+    assert len(CALLS) == 2
+    grown = evaluate(
+        _config(tmp_path / "g", method="remobot", trials=4),
+        env_factory=counting_env,
+        demos=demos,
+        progress=False,
+    )
+    assert len(CALLS) == 4  # only trials 2 and 3 ran
+    fresh = evaluate(_config(tmp_path / "f", method="remobot"), demos=demos, progress=False)
+    assert _strip(grown.trials) == _strip(fresh.trials)
+    assert _strip(small.trials) == _strip(fresh.trials)[:2]
+    CALLS.clear()
+    shrunk = evaluate(
+        _config(tmp_path / "g", method="remobot", trials=3),
+        env_factory=counting_env,
+        demos=demos,
+        progress=False,
+    )
+    assert CALLS == []
+    assert [t["index"] for t in _strip(shrunk.trials)] == [0, 1, 2]
+    result = records.read_json(shrunk.out_dir / "result.json")
+    assert result["summary"]["n"] == 3
+    assert result["config"]["trials"] == 3
+    assert result["complete"]

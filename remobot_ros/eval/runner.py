@@ -345,6 +345,9 @@ def summarise(header: dict[str, Any], trials: list[dict[str, Any]]) -> dict[str,
 def _check_resume(out_dir: Path, header: dict[str, Any]) -> dict[str, Any] | None:
     """Write ``run.json``, or check that the one there describes the same run.
 
+    The number of trials may differ: trial i has the same seed whatever the count, so
+    a run grows (``--trials 40`` after 20) or is summarised over its first trials.
+
     Returns the header already there (a resumed run), or None (a new run).
     """
     path = out_dir / "run.json"
@@ -355,7 +358,7 @@ def _check_resume(out_dir: Path, header: dict[str, Any]) -> dict[str, Any] | Non
     diff = [
         f"{name}: {old.get('config', {}).get(name)!r} -> {value!r}"
         for name, value in header["config"].items()
-        if old.get("config", {}).get(name) != value
+        if name != "trials" and old.get("config", {}).get(name) != value
     ]
     for key in ("encoder_id", "policy"):
         if old.get(key) != header[key]:
@@ -368,6 +371,17 @@ def _check_resume(out_dir: Path, header: dict[str, Any]) -> dict[str, Any] | Non
             "choose another --out or remove that folder"
         )
     return old
+
+
+def _summary_current(out_dir: Path, config: EvalConfig) -> bool:
+    """Whether ``result.json`` exists and summarises ``config.trials`` trials."""
+    path = out_dir / "result.json"
+    if not path.exists():
+        return False
+    try:
+        return records.read_json(path).get("config", {}).get("trials") == config.trials
+    except (OSError, ValueError):
+        return False
 
 
 def demo_identity(summary: dict[str, Any]) -> tuple[Any, Any]:
@@ -429,10 +443,12 @@ def evaluate(
     first = _check_resume(out_dir, header)
     jsonl = out_dir / "trials.jsonl"
     previous = records.read_jsonl(jsonl, repair=True)
-    finished = {t["index"]: t for t in previous if t.get("error") is None}
+    finished = {
+        t["index"]: t for t in previous if t.get("error") is None and t["index"] < config.trials
+    }
     jobs = [(i, s) for i, s in enumerate(config.seeds()) if i not in finished]
     trials = list(finished.values())
-    if not jobs and (out_dir / "result.json").exists():
+    if not jobs and _summary_current(out_dir, config):
         # nothing to run: keep the summary as written by the sessions that ran the trials
         return RunResult(out_dir=out_dir, header=header, trials=trials, errors=[])
     if first is not None and first.get("git") != header["git"]:
