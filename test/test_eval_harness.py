@@ -285,7 +285,7 @@ def test_git_dirty_ignores_results_and_prose(tmp_path):
     assert records.git_commit(tmp_path)["dirty"] is True
 
 
-def test_a_run_grows_and_shrinks_by_its_trial_count(tmp_path, demos):
+def test_a_run_grows_by_its_trial_count_and_never_shrinks(tmp_path, demos):
     """Trial i has the same seed whatever --trials says: 2 then 4 equals 4 at once."""
     CALLS.clear()
     small = evaluate(
@@ -306,15 +306,14 @@ def test_a_run_grows_and_shrinks_by_its_trial_count(tmp_path, demos):
     assert _strip(grown.trials) == _strip(fresh.trials)
     assert _strip(small.trials) == _strip(fresh.trials)[:2]
     CALLS.clear()
-    shrunk = evaluate(
+    before = (grown.out_dir / "result.json").read_bytes()
+    again = evaluate(  # fewer trials than the run has: nothing runs, nothing changes
         _config(tmp_path / "g", method="remobot", trials=3),
         env_factory=counting_env,
         demos=demos,
         progress=False,
     )
     assert CALLS == []
-    assert [t["index"] for t in _strip(shrunk.trials)] == [0, 1, 2]
-    result = records.read_json(shrunk.out_dir / "result.json")
-    assert result["summary"]["n"] == 3
-    assert result["config"]["trials"] == 3
-    assert result["complete"]
+    assert (grown.out_dir / "result.json").read_bytes() == before
+    assert [t["index"] for t in _strip(again.trials)] == [0, 1, 2, 3]
+    assert again.complete

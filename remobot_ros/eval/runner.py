@@ -346,7 +346,7 @@ def _check_resume(out_dir: Path, header: dict[str, Any]) -> dict[str, Any] | Non
     """Write ``run.json``, or check that the one there describes the same run.
 
     The number of trials may differ: trial i has the same seed whatever the count, so
-    a run grows (``--trials 40`` after 20) or is summarised over its first trials.
+    a run grows (``--trials 40`` after 20); a smaller count leaves it as it is.
 
     Returns the header already there (a resumed run), or None (a new run).
     """
@@ -371,6 +371,16 @@ def _check_resume(out_dir: Path, header: dict[str, Any]) -> dict[str, Any] | Non
             "choose another --out or remove that folder"
         )
     return old
+
+
+def _recorded_trials(out_dir: Path, first: dict[str, Any]) -> int:
+    """The trial count a run was last asked for (``result.json``, else ``run.json``)."""
+    count = int(first.get("config", {}).get("trials", 0))
+    path = out_dir / "result.json"
+    if path.exists():
+        with contextlib.suppress(OSError, ValueError, TypeError):
+            count = max(count, int(records.read_json(path).get("config", {}).get("trials", 0)))
+    return count
 
 
 def _summary_current(out_dir: Path, config: EvalConfig) -> bool:
@@ -441,6 +451,10 @@ def evaluate(
         },
     }
     first = _check_resume(out_dir, header)
+    if first is not None and _recorded_trials(out_dir, first) > config.trials:
+        # a run grows, never shrinks: a smaller --trials runs nothing and changes nothing
+        config = replace(config, trials=_recorded_trials(out_dir, first))
+        header["config"] = config.fingerprint()
     jsonl = out_dir / "trials.jsonl"
     previous = records.read_jsonl(jsonl, repair=True)
     finished = {
