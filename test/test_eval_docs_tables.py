@@ -98,10 +98,11 @@ def test_cli_fills_the_page(root, tmp_path, capsys):
     assert "tables already current" in capsys.readouterr().out
 
 
-def test_docs_results_page_matches_the_committed_runs():
-    """docs/results.md shows exactly the tables of results/sim (regenerate with
+@pytest.mark.parametrize("page", ["docs/results.md", "README.md"])
+def test_pages_match_the_committed_runs(page):
+    """The pages show exactly the tables of results/sim (regenerate with
     `remobot eval report results/sim --variation default --demos 20 --k 10 --l 5 --seed 0
-    --into docs/results.md`)."""
-    page = (REPO / "docs" / "results.md").read_text(encoding="utf-8")
-    assert "<!-- remobot:success -->" in page
-    assert fill(page, REPO / "results" / "sim") == page, "regenerate docs/results.md tables"
+    --into PAGE`)."""
+    text = (REPO / page).read_text(encoding="utf-8")
+    assert "<!-- remobot:success -->" in text
+    assert fill(text, REPO / "results" / "sim") == text, f"regenerate the tables of {page}"

@@ -63,10 +63,12 @@ def register(subparsers: Any) -> None:
     report.add_argument("--no-plot", action="store_true", help="skip the PNG figure")
     report.add_argument(
         "--into",
-        default=None,
+        action="append",
+        default=[],
         metavar="PAGE.md",
         help="also fill the <!-- remobot:NAME --> blocks of a markdown page with the tables "
-        "(the main tables use --variation/--demos/--k/--l/--seed, default the paper's)",
+        "(the main tables use --variation/--demos/--k/--l/--seed, default the paper's); "
+        "repeat for several pages",
     )
     report.set_defaults(func=_report)
 
@@ -196,8 +198,9 @@ def _report(args: argparse.Namespace) -> int:
         from remobot_ros.eval.docs_tables import fill_file
 
         settings = {k: v for k, v in filters.items() if v is not None and k != "encoder"}
-        changed = fill_file(args.into, args.root, settings)
-        print(f"{args.into}: {'tables updated' if changed else 'tables already current'}")
+        for page in args.into:
+            changed = fill_file(page, args.root, settings)
+            print(f"{page}: {'tables updated' if changed else 'tables already current'}")
     return 0
 
 
