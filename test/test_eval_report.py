@@ -181,7 +181,7 @@ def test_unfinished_runs_are_marked_in_every_table(tmp_path):
     running = fake("gap_cover", "bc", (9, 9, 9), n=9, trials=40)
     running["complete"] = False
     row = success_table([done, running]).splitlines()[2]
-    assert row == "| Gap Cover | **<ins>31/40</ins>** | **9/9†** |"
+    assert row == "| Gap Cover | **31/40** | **<ins>9/9†</ins>** |"
     assert "9/9†" in stage_table([done, running])
     path = write_report([done, running], tmp_path, plot=False)
     text = path.read_text()
@@ -192,3 +192,16 @@ def test_unfinished_runs_are_marked_in_every_table(tmp_path):
     sweep = fake("gap_cover", "remobot", (3, 2, 1), n=3, k=10, l=3, trials=40)
     sweep["complete"] = False
     assert "1/3†" in sweep_table("kl", [done, sweep])
+
+
+def test_best_compares_rates_not_counts():
+    """A 20-trial cell at 100 % is as good as a 40-trial one at 100 % (the sweeps mix them)."""
+    results = [
+        fake("gap_cover", "remobot", (40, 40, 40), k=10, l=5),
+        fake("gap_cover", "remobot", (20, 20, 20), n=20, k=10, l=3),
+        fake("gap_cover", "remobot", (20, 20, 19), n=20, k=5, l=5),
+    ]
+    row = sweep_table("kl", results).splitlines()[2]
+    assert row == "| Gap Cover | **<ins>40/40</ins>** | **<ins>20/20</ins>** | **19/20** | - |"
+    main = [fake("gap_cover", "remobot", (40, 30, 20)), fake("gap_cover", "bc", (20, 15, 11), n=20)]
+    assert "| Gap Cover | **20/40** | **<ins>11/20</ins>** |" in success_table(main)

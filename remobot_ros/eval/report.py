@@ -69,6 +69,12 @@ def cell(
     return f"**{text}**" if bold else text
 
 
+def rate(count: Count) -> float:
+    """Success rate of a count (0 for no trials): "best" compares rates, so a 20-trial
+    run and a 40-trial one compare fairly."""
+    return count[0] / count[1] if count[1] else 0.0
+
+
 def similar_to(count: Count, reference: Count | None) -> bool:
     """Not significantly different from ``reference`` (False when there is none or n = 0)."""
     if reference is None or count[1] == 0 or reference[1] == 0:
@@ -128,7 +134,7 @@ def stage_table(results: Sequence[dict[str, Any]], *, reference: str = REFERENCE
         f"{get_task(t).title}: {s.capitalize()}" for t in tasks for s in get_task(t).stages
     ]
     best = {
-        (t, s): max(stage_counts(table[t, m])[s][0] for m in methods if (t, m) in table)
+        (t, s): max(rate(stage_counts(table[t, m])[s]) for m in methods if (t, m) in table)
         for t in tasks
         for s in get_task(t).stages
     }
@@ -143,7 +149,7 @@ def stage_table(results: Sequence[dict[str, Any]], *, reference: str = REFERENCE
                     continue
                 c = stage_counts(table[t, m])[s]
                 bold = m == reference or similar_to(c, ref[s] if ref else None)
-                under = c[0] == best[t, s]
+                under = rate(c) == best[t, s]
                 row.append(cell(c, bold=bold, underline=under, incomplete=partial(table[t, m])))
         rows.append(row)
     return markdown(header, rows)
@@ -158,14 +164,14 @@ def success_table(results: Sequence[dict[str, Any]], *, reference: str = REFEREN
     for t in tasks:
         counts = {m: final_count(table[t, m]) for m in methods if (t, m) in table}
         ref = counts.get(reference)
-        top = max(c[0] for c in counts.values())
+        top = max(rate(c) for c in counts.values())
         row = [get_task(t).title]
         for m in methods:
             if m not in counts:
                 row.append("-")
                 continue
             bold = m == reference or similar_to(counts[m], ref)
-            under = counts[m][0] == top
+            under = rate(counts[m]) == top
             row.append(cell(counts[m], bold=bold, underline=under, incomplete=partial(table[t, m])))
         rows.append(row)
     return markdown(["Task", *(TITLES.get(m, m) for m in methods)], rows)

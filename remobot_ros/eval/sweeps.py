@@ -23,7 +23,15 @@ from typing import Any
 from remobot_ros.errors import ConfigError
 from remobot_ros.eval import records
 from remobot_ros.eval.config import SWEEP_KINDS, EvalConfig
-from remobot_ros.eval.report import PARTIAL_NOTE, cell, final_count, markdown, partial, similar_to
+from remobot_ros.eval.report import (
+    PARTIAL_NOTE,
+    cell,
+    final_count,
+    markdown,
+    partial,
+    rate,
+    similar_to,
+)
 from remobot_ros.tasks import TASKS, VARIATIONS
 
 SWEEP_DEMOS: tuple[int, ...] = (1, 5, 10, 15, 20)
@@ -86,7 +94,7 @@ def sweep_table(kind: str, results: list[dict[str, Any]]) -> str:
                 by_task[t][c],
                 bold=reference is not None
                 and (c == reference or similar_to(by_task[t][c], by_task[t].get(reference))),
-                underline=by_task[t][c][0] == max(v[0] for v in by_task[t].values()),
+                underline=rate(by_task[t][c]) == max(rate(v) for v in by_task[t].values()),
                 incomplete=(t, c) in unfinished,
             )
             for c in columns
