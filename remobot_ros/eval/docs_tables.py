@@ -42,10 +42,6 @@ MAIN = {"variation": "default", "k": 10, "l": 5, "demos": 20, "seed": 0}
 _OPEN = re.compile(r"<!-- remobot:([a-z-]+) -->")
 
 
-def _main_runs(root: Path, settings: Mapping[str, Any]) -> list[dict[str, Any]]:
-    return collect(root, **settings)
-
-
 def _sweep_runs(root: Path, kind: str, settings: Mapping[str, Any]) -> list[dict[str, Any]]:
     fixed = {**settings, "method": REFERENCE_METHOD}
     if kind == "demos":
@@ -67,7 +63,7 @@ def block_text(name: str, root: str | Path, settings: Mapping[str, Any] | None =
     root = Path(root)
     settings = {**MAIN, **(settings or {})}
     if name in ("success", "stages", "pvalues"):
-        runs = _main_runs(root, settings)
+        runs = collect(root, **settings)
         if not runs:
             return f"*No runs yet*: `remobot eval --task all --method all --out {root}`."
         table = {"success": success_table, "stages": stage_table, "pvalues": pvalue_table}[name]
