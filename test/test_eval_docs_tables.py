@@ -5,31 +5,15 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from eval_fakes import fake
 
 from remobot_ros.cli import main
 from remobot_ros.errors import ConfigError
 from remobot_ros.eval import records
 from remobot_ros.eval.docs_tables import block_text, fill, fill_file
 from remobot_ros.eval.report import success_table
-from remobot_ros.tasks import TASKS
 
 REPO = Path(__file__).resolve().parents[1]
-
-
-def fake(task, method, counts, n=40, **config):
-    cfg = {"task": task, "method": method, "variation": "default", "k": 10, "l": 5}
-    cfg.update({"demos": 20, "seed": 0, "trials": n, **config})
-    stages = TASKS[task].stages
-    return {
-        "config": cfg,
-        "encoder_id": "thumbnail-32x24",
-        "complete": True,
-        "summary": {
-            "n": n,
-            "stages": dict(zip(stages, counts, strict=True)),
-            "success": counts[-1],
-        },
-    }
 
 
 @pytest.fixture

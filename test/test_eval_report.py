@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+from eval_fakes import fake
 from PIL import Image
 
 from remobot_ros.errors import ConfigError
@@ -19,34 +20,6 @@ from remobot_ros.eval.report import (
 )
 from remobot_ros.eval.stats import fisher_p
 from remobot_ros.eval.sweeps import sweep_configs, sweep_table
-from remobot_ros.tasks import TASKS
-
-
-def fake(task, method, stage_counts, n=40, **config):
-    """A result.json-shaped dict with the given cumulative stage counts."""
-    stages = TASKS[task].stages
-    cfg = {
-        "task": task,
-        "method": method,
-        "variation": "default",
-        "k": 10,
-        "l": 5,
-        "demos": 20,
-        "seed": 0,
-        "trials": n,
-        **config,
-    }
-    return {
-        "config": cfg,
-        "encoder_id": "thumbnail-32x24",
-        "complete": True,
-        "summary": {
-            "n": n,
-            "stages": dict(zip(stages, stage_counts, strict=True)),
-            "success": stage_counts[-1],
-        },
-        "path": f"{task}/{method}",
-    }
 
 
 def test_success_table_marks_similar_and_best():
