@@ -35,6 +35,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import functools
+import logging
 import math
 import types
 import typing
@@ -474,9 +475,35 @@ def takes_any_name(cls: type[T]) -> type[T]:
     return cls
 
 
+_log = logging.getLogger(__name__)
+
+
+def _warn_former(option_string: str | None, flag: str) -> None:
+    if option_string is not None and option_string != flag and option_string != "--no-" + flag[2:]:
+        _log.warning("%s is the former name of %s; it still works", option_string, flag)
+
+
+class _StoreSetting(argparse.Action):
+    """Stores the value; a former flag name (``--k``) is taken with a warning naming the new
+    one (``--remobot.k``), as a former ROS parameter name is."""
+
+    def __call__(self, parser, namespace, values, option_string=None):  # type: ignore[no-untyped-def]
+        _warn_former(option_string, self.option_strings[0])
+        setattr(namespace, self.dest, values)
+
+
+class _SwitchSetting(argparse.BooleanOptionalAction):
+    """``--flag`` / ``--no-flag``, with :class:`_StoreSetting`'s warning for former names."""
+
+    def __call__(self, parser, namespace, values, option_string=None):  # type: ignore[no-untyped-def]
+        _warn_former(option_string, self.option_strings[0])
+        super().__call__(parser, namespace, values, option_string)
+
+
 def add_arguments(parser: argparse.ArgumentParser, cls: type) -> None:
     """Add one flag per setting of ``cls`` (``max_steps`` -> ``--max-steps``,
-    ``remobot.k`` -> ``--remobot.k``), and its former names as aliases (``--k``).
+    ``remobot.k`` -> ``--remobot.k``), and its former names as aliases (``--k``, taken
+    with a warning naming the new flag).
 
     Flags default to ``None`` (meaning "keep the dataclass default"), so
     :func:`given_values` can tell what the user actually set.
@@ -493,13 +520,19 @@ def add_arguments(parser: argparse.ArgumentParser, cls: type) -> None:
                 *flags,
                 dest=s.name,
                 default=None,
-                action=argparse.BooleanOptionalAction,
+                action=_SwitchSetting,
                 help=help_text,
             )
         else:
             metavar = s.kind.__name__.upper()
             group_.add_argument(
-                *flags, dest=s.name, default=None, type=str, metavar=metavar, help=help_text
+                *flags,
+                dest=s.name,
+                default=None,
+                type=str,
+                metavar=metavar,
+                help=help_text,
+                action=_StoreSetting,
             )
 
 

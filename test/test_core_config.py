@@ -124,3 +124,28 @@ def test_to_dict_is_json_ready():
     assert d == {"k": 10, "rate_hz": 15.0, "encoder": "thumbnail", "lockstep": True,
                  "dataset": None, "max_steps": None}  # fmt: skip
     assert not math.isnan(d["rate_hz"])
+
+
+@dataclass(frozen=True, kw_only=True)
+class _Renamed:
+    speed: float = option(1.0, "speed", aliases=("old_speed",))
+    armed: bool = option(False, "armed", aliases=("old_armed",))
+
+
+def _parse_renamed(argv):
+    parser = argparse.ArgumentParser()
+    add_arguments(parser, _Renamed)
+    return from_namespace(_Renamed, parser.parse_args(argv))
+
+
+def test_former_flag_names_work_with_a_warning_naming_the_new_one(caplog):
+    with caplog.at_level("WARNING", logger="remobot_ros.config"):
+        cfg = _parse_renamed(["--old-speed", "2.5", "--old-armed"])
+    assert cfg == _Renamed(speed=2.5, armed=True)
+    text = caplog.text
+    assert "--old-speed is the former name of --speed" in text
+    assert "--old-armed is the former name of --armed" in text
+    caplog.clear()
+    with caplog.at_level("WARNING", logger="remobot_ros.config"):
+        assert _parse_renamed(["--speed", "3", "--no-armed"]) == _Renamed(speed=3.0)
+    assert caplog.text == ""

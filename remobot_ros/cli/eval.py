@@ -76,8 +76,8 @@ def register(subparsers: Any) -> None:
         default=[],
         metavar="PAGE.md",
         help="also fill the <!-- remobot:NAME --> blocks of a markdown page with the tables "
-        "(the main tables use --variation/--demos/--k/--l/--seed, default the paper's); "
-        "repeat for several pages",
+        "(the main tables use --variation/--demos/--remobot.k/--remobot.l/--seed, default "
+        "the paper's); repeat for several pages",
     )
     report.set_defaults(func=_report)
 
@@ -204,7 +204,7 @@ def _report(args: argparse.Namespace) -> int:
         print(
             f"remobot eval report: several runs per task and method under {args.root} "
             f"(sweeps): the tables show the paper's settings ({chosen}); choose others with "
-            "--variation, --demos, --k, --l, --seed",
+            "--variation, --demos, --remobot.k, --remobot.l, --seed",
             file=sys.stderr,
         )
         if not results:
