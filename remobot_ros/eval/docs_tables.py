@@ -13,6 +13,8 @@ under a results root. Blocks:
   the chosen variation, K, L, demonstrations and seed; default: the paper's);
 * ``sweep-demos``, ``sweep-kl``, ``sweep-variations``: the sweeps' tables, from ReMoBot's
   runs with the other settings at the paper's values;
+* ``versus-paper``: the main table's runs beside the paper's figures, ours · the
+  paper's, with Fisher's test of the difference (:mod:`remobot_ros.eval.paper`);
 * ``claims``: the paper's ablation and efficiency claims, each reproduced or not, with
   Fisher's p-values (:mod:`remobot_ros.eval.claims`).
 
@@ -101,6 +103,13 @@ def block_text(name: str, root: str | Path, settings: Mapping[str, Any] | None =
                 f"*Not run yet*: `remobot eval sweep --kind {kind} --task all{flag} --out {root}`."
             )
         text = sweep_table(kind, runs)
+    elif name == "versus-paper":
+        from remobot_ros.eval.paper import versus_paper_table
+
+        runs = collect(root, **settings)
+        if not runs:
+            return f"*No runs yet*: `remobot eval --task all --method all{flag} --out {root}`."
+        text = versus_paper_table(runs)
     elif name == "claims":
         from remobot_ros.eval.claims import claims_table
 
@@ -109,7 +118,7 @@ def block_text(name: str, root: str | Path, settings: Mapping[str, Any] | None =
     else:
         raise ConfigError(
             f"unknown results block {name!r}: expected success, stages, pvalues, "
-            "sweep-demos, sweep-kl, sweep-variations or claims"
+            "sweep-demos, sweep-kl, sweep-variations, versus-paper or claims"
         )
     if any(partial(r) for r in runs):
         text += "\n\n" + PARTIAL_NOTE
