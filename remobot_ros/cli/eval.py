@@ -10,6 +10,8 @@
     remobot eval replay results/sim/table_uncover/bc/default-k10-l5-d20-s0   # 1st failure
     remobot eval --task all --method remobot --demo-set human-model --out results/sim-human
     remobot eval --task all --method all --executor ray --address HEAD:6379 --out results/sim
+    remobot eval paper --demo-set human-model --out results/sim-human --dry-run  # the plan
+    remobot eval paper --demo-set human-model --out results/sim-human           # every table
 
 ``--task`` and ``--method`` take one name, a comma-separated list or ``all``.
 Every run is resumable: rerun the same command after a crash.
@@ -18,6 +20,7 @@ Every run is resumable: rerun the same command after a crash.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import tempfile
 from dataclasses import replace
@@ -37,6 +40,7 @@ def _add_run_flags(parser: argparse.ArgumentParser) -> None:
 def register(subparsers: Any) -> None:
     from remobot_ros.demo_sets import DEMO_SET_NAMES
     from remobot_ros.eval.config import SWEEP_KINDS
+    from remobot_ros.eval.plan import TABLES
 
     parser = subparsers.add_parser(
         "eval",
@@ -59,6 +63,30 @@ def register(subparsers: Any) -> None:
     _add_run_flags(sweep)
     sweep.set_defaults(func=_sweep)
 
+    paper = sub.add_parser(
+        "paper",
+        help="every table of the paper: the main table and the sweeps, planned, then run",
+        description="Lists every run of the paper's tables (main table: --method, default "
+        "all; sweeps: ReMoBot's kl, demos, variations) with how far each is, and the time "
+        "left estimated from the trials already run; then runs the unfinished ones, one "
+        "after another (each resumable: rerun after a crash), and writes the reports.",
+    )
+    paper.add_argument(
+        "--tables",
+        default=",".join(TABLES),
+        help=f"comma-separated, in the order to run (default: {','.join(TABLES)})",
+    )
+    paper.add_argument("--dry-run", action="store_true", help="show the plan, run nothing")
+    paper.add_argument(
+        "--into",
+        action="append",
+        default=[],
+        metavar="PAGE.md",
+        help="when done, fill the <!-- remobot:NAME --> blocks of this page (repeatable)",
+    )
+    _add_run_flags(paper)
+    paper.set_defaults(func=_paper)
+
     report = sub.add_parser("report", help="tables, JSON and plots from finished runs")
     report.add_argument("root", help="results root (the --out of the runs)")
     for name in ("variation", "demos", "k", "l", "seed", "encoder"):
@@ -76,7 +104,7 @@ def register(subparsers: Any) -> None:
         default=[],
         metavar="PAGE.md",
         help="also fill the <!-- remobot:NAME --> blocks of a markdown page with the tables "
-        "(the main tables use --variation/--demos/--remobot.k/--remobot.l/--seed, default "
+        "(the main tables use --variation/--demos/--k/--l/--seed, default "
         "the paper's); repeat for several pages",
     )
     report.set_defaults(func=_report)
@@ -159,6 +187,58 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _paper(args: argparse.Namespace) -> int:
+    from remobot_ros.eval import records
+    from remobot_ros.eval.docs_tables import fill_file
+    from remobot_ros.eval.plan import paper_plan, plan_table, run_state
+    from remobot_ros.eval.report import write_report
+    from remobot_ros.eval.runner import evaluate
+    from remobot_ros.eval.sweeps import write_sweep_report
+
+    if getattr(args, "method", None) is None:
+        args.method = "all"
+    tasks = _lists(args)[0] if args.task else None
+    if tasks is None:
+        args.task = "all"
+        tasks = _lists(args)[0]
+    methods = _lists(args)[1]
+    base = _configs(args)[0]
+    tables = [t.strip() for t in args.tables.split(",") if t.strip()]
+    plan = paper_plan(base, tasks=tasks, methods=methods, tables=tables)
+    workers = base.workers if base.workers > 0 else (os.cpu_count() or 1)
+    print(plan_table(plan, workers=workers)[0])
+    if args.dry_run:
+        return 0
+    failed = 0
+    todo = [run for run in plan if not run_state(run).complete]
+    for i, run in enumerate(todo, 1):
+        print(f"[{i}/{len(todo)}] {run.run_dir}", flush=True)
+        result = evaluate(run.config, progress=not args.no_progress)
+        failed += len(result.errors)
+    by_table: dict[str, list[dict[str, Any]]] = {}
+    for run in plan:
+        path = run.run_dir / "result.json"
+        if path.exists():
+            result = records.read_json(path)
+            result["path"] = str(run.run_dir)
+            for table in run.tables:
+                by_table.setdefault(table, []).append(result)
+    if "main" in by_table:
+        print(f"report: {write_report(by_table['main'], base.out, plot=not args.no_plot)}")
+    for table, results in by_table.items():
+        if table != "main":
+            kind = table.removeprefix("sweep-")
+            path = write_sweep_report(kind, results, base.out, demo_set=base.demo_set)
+            print(f"sweep {kind}: {path}")
+    for page in args.into:
+        changed = fill_file(page, base.out, {"demo_set": base.demo_set})
+        print(f"{page}: {'tables updated' if changed else 'tables already current'}")
+    if failed:
+        print(f"remobot eval paper: {failed} trial(s) raised; rerun to retry them", file=sys.stderr)
+        return 1
+    return 0
+
+
 def _sweep(args: argparse.Namespace) -> int:
     from remobot_ros.eval.sweeps import run_sweep
 
@@ -204,7 +284,7 @@ def _report(args: argparse.Namespace) -> int:
         print(
             f"remobot eval report: several runs per task and method under {args.root} "
             f"(sweeps): the tables show the paper's settings ({chosen}); choose others with "
-            "--variation, --demos, --remobot.k, --remobot.l, --seed",
+            "--variation, --demos, --k, --l, --seed",
             file=sys.stderr,
         )
         if not results:
