@@ -1,4 +1,4 @@
-"""A recorded run's trials again, on Ray: are the primitives the same, trial by trial?
+"""Recorded runs' trials again, on Ray: are the primitives the same, trial by trial?
 
 The baseline is the run as recorded (``trials.jsonl``, made with the local process
 pool); the same configuration runs again as Ray tasks into a fresh folder, and
@@ -7,6 +7,7 @@ every trial's primitives, stages and success are compared. Prints one JSON objec
 
     python bench/ray_vs_pool.py results/sim/table_uncover/remobot/default-k10-l5-d20-s0 \\
         [--address HOST:6379 | --local-cpus 2] [--out out/ray_vs_pool] [--trials N]
+    python bench/ray_vs_pool.py results/sim-human/table_uncover/*/default-*   # a task's table
 
 Without ``--address`` it starts a private Ray instance on this machine that stays
 on loopback (Ray's single-machine mode, no dashboard, no usage stats) and stops it
@@ -30,16 +31,9 @@ from remobot_ros.eval.runner import demo_identity, evaluate
 LOOPBACK_ENV = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "RAY_USAGE_STATS_ENABLED": "0"}
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("run", help="a run folder recorded with the process pool")
-    parser.add_argument("--address", default="", help="an existing Ray cluster")
-    parser.add_argument("--local-cpus", type=int, default=2, help="CPUs of the private instance")
-    parser.add_argument("--out", default="out/ray_vs_pool", help="results root of the Ray run")
-    parser.add_argument("--trials", type=int, default=None, help="the first N trials only")
-    args = parser.parse_args(argv)
-
-    header, recorded = load_run(args.run)
+def _compare(run_path: str, args: argparse.Namespace) -> dict:
+    """Run ``run_path``'s configuration on Ray; compare trial by trial with the record."""
+    header, recorded = load_run(run_path)
     fields = {
         k: v for k, v in result_config(header["config"]).items() if k not in NON_RESULT_FIELDS
     }
@@ -52,26 +46,8 @@ def main(argv: list[str] | None = None) -> int:
         executor="ray",
         address=args.address,
     )
-    started = False
-    if not args.address:
-        os.environ.update(LOOPBACK_ENV)  # before Ray is imported
-        import ray
-
-        ray.init(
-            num_cpus=args.local_cpus,
-            include_dashboard=False,
-            _node_ip_address="127.0.0.1",
-            log_to_driver=False,
-        )
-        started = True
     start = time.perf_counter()
-    try:
-        run = evaluate(config, progress=True)
-    finally:
-        if started:
-            import ray
-
-            ray.shutdown()
+    run = evaluate(config, progress=True)
     wall = time.perf_counter() - start
     on_ray = {int(t["index"]): t for t in run.trials}
     compared, identical, differences = 0, 0, []
@@ -88,37 +64,79 @@ def main(argv: list[str] | None = None) -> int:
         identical += same
         if not same:
             differences.append(index)
+    return {
+        "run": str(run_path),
+        "ray_run": str(run.out_dir),
+        "same_demonstrations": demo_identity(header["demonstrations"])
+        == demo_identity(run.header["demonstrations"]),
+        "trials_compared": compared,
+        "identical": identical,
+        "differing_trials": differences,
+        "errors": [e["error"] for e in run.errors],
+        "successes_recorded": sum(bool(recorded[i]["success"]) for i in on_ray if i in recorded),
+        "successes_on_ray": sum(bool(t["success"]) for t in on_ray.values()),
+        "ray_wall_s": round(wall, 1),
+        "recorded_trial_wall_s_sum": round(
+            sum(float(recorded[i]["wall_s"]) for i in on_ray if i in recorded), 1
+        ),
+        "ray_trial_wall_s_sum": round(sum(float(t["wall_s"]) for t in on_ray.values()), 1),
+        "recorded_git": header.get("git"),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("runs", nargs="+", help="run folders recorded with the process pool")
+    parser.add_argument("--address", default="", help="an existing Ray cluster")
+    parser.add_argument("--local-cpus", type=int, default=2, help="CPUs of the private instance")
+    parser.add_argument("--out", default="out/ray_vs_pool", help="results root of the Ray runs")
+    parser.add_argument("--trials", type=int, default=None, help="the first N trials only")
+    args = parser.parse_args(argv)
+
+    started = False
+    if not args.address:
+        os.environ.update(LOOPBACK_ENV)  # before Ray is imported
+        import ray
+
+        ray.init(
+            num_cpus=args.local_cpus,
+            include_dashboard=False,
+            _node_ip_address="127.0.0.1",
+            log_to_driver=False,
+        )
+        started = True
+    try:
+        runs = [_compare(path, args) for path in args.runs]
+    finally:
+        if started:
+            import ray
+
+            ray.shutdown()
     import ray
 
+    compared = sum(r["trials_compared"] for r in runs)
+    identical = sum(r["identical"] for r in runs)
+    errors = sum(len(r["errors"]) for r in runs)
     print(
         json.dumps(
             {
-                "run": str(args.run),
-                "ray_run": str(run.out_dir),
-                "same_demonstrations": demo_identity(header["demonstrations"])
-                == demo_identity(run.header["demonstrations"]),
+                "runs": runs,
                 "trials_compared": compared,
                 "identical": identical,
-                "differing_trials": differences,
-                "errors": [e["error"] for e in run.errors],
-                "successes_recorded": sum(bool(recorded[i]["success"]) for i in on_ray),
-                "successes_on_ray": sum(bool(t["success"]) for t in on_ray.values()),
-                "ray_wall_s": round(wall, 1),
-                "recorded_trial_wall_s_sum": round(
-                    sum(float(recorded[i]["wall_s"]) for i in on_ray if i in recorded), 1
+                "runs_identical": sum(
+                    r["trials_compared"] > 0 and r["identical"] == r["trials_compared"]
+                    for r in runs
                 ),
-                "ray_trial_wall_s_sum": round(sum(float(t["wall_s"]) for t in on_ray.values()), 1),
                 "ray": ray.__version__,
                 "address": args.address or f"private local instance, {args.local_cpus} CPUs",
                 "python": platform.python_version(),
                 "load_average_at_end": os.getloadavg()[0],
-                "recorded_git": header.get("git"),
                 "git": records.git_commit(),
             },
             indent=1,
         )
     )
-    return 0 if compared and identical == compared and not run.errors else 1
+    return 0 if compared and identical == compared and not errors else 1
 
 
 if __name__ == "__main__":
