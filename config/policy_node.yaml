@@ -24,6 +24,23 @@ policy_node:
     vinn:
       k: 10  # VINN: neighbours in the vote
       temperature: 1.0  # VINN: kernel exp(-d / temperature), > 0
+    gsr:
+      neighbours: 5  # GSR: nearest states considered for links
+      link_scale: 0.5  # GSR: link threshold in median consecutive-step distances, >= 0
+      gamma: 0.99  # GSR: discount of the steps-to-goal value, in (0, 1]
+      hidden: 128  # GSR: hidden units of the cloned MLP
+      epochs: 60  # GSR: training epochs of the MLP
+      lr: 0.001  # GSR: Adam learning rate of the MLP, > 0
+    baku:
+      history: 5  # BAKU: observations in the window and actions per chunk (the paper's h)
+      width: 64  # BAKU: transformer width (a multiple of heads)
+      layers: 2  # BAKU: transformer layers
+      heads: 4  # BAKU: attention heads
+      dropout: 0.1  # BAKU: dropout in the trunk, in [0, 1)
+      epochs: 100  # BAKU: training epochs
+      batch_size: 64  # BAKU: windows per mini-batch
+      lr: 0.0003  # BAKU: AdamW learning rate, > 0
+      weight_decay: 0.0001  # BAKU: AdamW weight decay, >= 0
     bc:
       hidden: 128  # BC: hidden units of the MLP
       epochs: 60  # BC: training epochs

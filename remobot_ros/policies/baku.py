@@ -56,11 +56,11 @@ class BakuOptions:
     history: int = option(
         5, "BAKU: observations in the window and actions per chunk (the paper's h)", minimum=1
     )
-    width: int = option(64, "BAKU: transformer width (must divide by heads)", minimum=4)
+    width: int = option(64, "BAKU: transformer width (a multiple of heads)", minimum=4)
     layers: int = option(2, "BAKU: transformer layers", minimum=1)
     heads: int = option(4, "BAKU: attention heads", minimum=1)
     dropout: float = option(0.1, "BAKU: dropout in the trunk, in [0, 1)")
-    epochs: int = option(150, "BAKU: training epochs", minimum=1)
+    epochs: int = option(100, "BAKU: training epochs", minimum=1)
     batch_size: int = option(64, "BAKU: windows per mini-batch", minimum=1)
     lr: float = option(3e-4, "BAKU: AdamW learning rate, > 0")
     weight_decay: float = option(1e-4, "BAKU: AdamW weight decay, >= 0")
