@@ -37,9 +37,9 @@ policy_node:
       layers: 2  # BAKU: transformer layers
       heads: 4  # BAKU: attention heads
       dropout: 0.1  # BAKU: dropout in the trunk, in [0, 1)
-      epochs: 100  # BAKU: training epochs
+      epochs: 60  # BAKU: training epochs
       batch_size: 64  # BAKU: windows per mini-batch
-      lr: 0.0003  # BAKU: AdamW learning rate, > 0
+      lr: 0.001  # BAKU: AdamW learning rate, > 0
       weight_decay: 0.0001  # BAKU: AdamW weight decay, >= 0
     bc:
       hidden: 128  # BC: hidden units of the MLP

@@ -60,9 +60,9 @@ class BakuOptions:
     layers: int = option(2, "BAKU: transformer layers", minimum=1)
     heads: int = option(4, "BAKU: attention heads", minimum=1)
     dropout: float = option(0.1, "BAKU: dropout in the trunk, in [0, 1)")
-    epochs: int = option(100, "BAKU: training epochs", minimum=1)
+    epochs: int = option(60, "BAKU: training epochs", minimum=1)
     batch_size: int = option(64, "BAKU: windows per mini-batch", minimum=1)
-    lr: float = option(3e-4, "BAKU: AdamW learning rate, > 0")
+    lr: float = option(1e-3, "BAKU: AdamW learning rate, > 0")
     weight_decay: float = option(1e-4, "BAKU: AdamW weight decay, >= 0")
 
     def __post_init__(self) -> None:
