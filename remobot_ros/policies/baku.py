@@ -135,14 +135,12 @@ def _network(dim: int, options: BakuOptions) -> Any:
             self.trunk = nn.TransformerEncoder(layer, options.layers, enable_nested_tensor=False)
             self.norm = nn.LayerNorm(w)
             self.head = nn.Sequential(nn.Linear(w, w), nn.GELU(), nn.Linear(w, h * NUM_PRIMITIVES))
-            self.register_buffer(
-                "causal", torch.triu(torch.full((h, h), float("-inf")), diagonal=1)
-            )
 
         def forward(self, x: Any) -> Any:
             b, h, _ = x.shape
             z = self.inp(x) + self.pos[:h]
-            z = self.trunk(z, mask=self.causal[:h, :h], is_causal=True)
+            causal = torch.triu(torch.full((h, h), float("-inf")), diagonal=1)
+            z = self.trunk(z, mask=causal, is_causal=True)
             return self.head(self.norm(z)).view(b, h, self.history, NUM_PRIMITIVES)
 
     return Net()
@@ -212,7 +210,7 @@ class BakuTrained:
 
     def save(self, path: Path) -> None:
         """One ``.npz`` (no pickles): the weights, the standardisation, the losses."""
-        arrays = {f"w.{k}": v for k, v in self.weights.items()}
+        arrays: dict[str, Any] = {f"w.{k}": v for k, v in self.weights.items()}
         meta = json.dumps({"dim": self.dim, "losses": self.losses})
         with open(path, "wb") as fh:
             np.savez(fh, mean=self.mean, scale=self.scale, meta=np.array(meta), **arrays)
