@@ -299,11 +299,11 @@ def fit(
             f"GSR needs (N, D) features, (N,) actions and (N,) episodes, got {x.shape}, "
             f"{np.shape(actions)}, {ep.shape}"
         )
+    meter = EpochProgress("gsr", options.epochs, enabled=progress)
     graph = relabel(x, actions, ep, options)
     policy = BCPolicy.fit(
         x, graph.actions, hidden=options.hidden, epochs=options.epochs, lr=options.lr, seed=seed
     )
-    meter = EpochProgress("gsr", options.epochs, enabled=progress)
     meter.update(options.epochs, policy.losses[-1])
     meter.close()
     return GsrTrained(
