@@ -85,7 +85,7 @@ def test_cli_fills_the_page(root, tmp_path, capsys):
 @pytest.mark.parametrize("page", ["docs/results.md", "README.md"])
 def test_pages_match_the_committed_runs(page):
     """The pages show exactly the tables of results/sim (regenerate with
-    `remobot eval report results/sim --variation default --demos 20 --remobot.k 10 --remobot.l 5 --seed 0
+    `remobot eval report results/sim --variation default --demos 20 --k 10 --l 5 --seed 0
     --into PAGE`)."""
     text = (REPO / page).read_text(encoding="utf-8")
     assert "<!-- remobot:success -->" in text
