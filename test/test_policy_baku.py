@@ -181,8 +181,14 @@ def test_registered_and_evaluated_on_the_toy_then_replayed(tmp_path, capsys):
     trials = [json.loads(line) for line in (run / "trials.jsonl").read_text().splitlines()]
     assert len(trials) == 2
     capsys.readouterr()
+    checkpoint = next(out.rglob(policy["checkpoint"]))
+    mtime = checkpoint.stat().st_mtime_ns
     assert main(["eval", "replay", str(run), "--trial", "0", "--out", str(tmp_path / "r")]) == 0
     replayed = json.loads((tmp_path / "r" / "replay.json").read_text())
     assert replayed["reproduced"] is True
     recorded = next(t for t in trials if t["index"] == 0)
     assert replayed["recorded"]["actions"] == recorded["actions"]
+    # the replay loaded the run's checkpoint: no second copy, the file untouched
+    assert [p.name for p in out.rglob(policy["checkpoint"])] == [policy["checkpoint"]]
+    assert checkpoint.stat().st_mtime_ns == mtime
+    assert not (run / "checkpoints").exists()

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -148,6 +148,27 @@ def default_out(header: dict[str, Any], index: int) -> Path:
     return Path("out") / "replay" / f"{name}-s{c['seed']}{tail}-trial{index:03d}"
 
 
+def run_config(run_dir: Path, header: dict[str, Any], *, bags: str | None = None) -> EvalConfig:
+    """The recorded run's configuration, serial, its ``out`` the run's results root (so a
+    method that trains finds the run's checkpoints under ``<out>/checkpoints/`` and
+    loads them instead of training again)."""
+    # the run's demonstration set too (a run recorded before sets had names: scripted)
+    fields = {
+        k: v for k, v in result_config(header["config"]).items() if k not in NON_RESULT_FIELDS
+    }
+    config = EvalConfig(
+        **fields,
+        bags=bags or header.get("session", {}).get("bags", "bags"),
+        out=str(run_dir),
+        workers=1,
+    )
+    name = Path(config.run_name)  # <out>/<task>/<method>/<key>
+    here = Path(run_dir).resolve()
+    if here.parts[-len(name.parts) :] == name.parts:
+        config = replace(config, out=str(here.parents[len(name.parts) - 1]))
+    return config
+
+
 def replay_trial(
     run_dir: str | Path,
     index: int | None = None,
@@ -189,16 +210,7 @@ def replay_trial(
     run_dir = Path(run_dir)
     header, trials = load_run(run_dir)
     trial = pick_trial(trials, index)
-    # the run's demonstration set too (a run recorded before sets had names: scripted)
-    fields = {
-        k: v for k, v in result_config(header["config"]).items() if k not in NON_RESULT_FIELDS
-    }
-    config = EvalConfig(
-        **fields,
-        bags=bags or header.get("session", {}).get("bags", "bags"),
-        out=str(run_dir),
-        workers=1,
-    )
+    config = run_config(run_dir, header, bags=bags)
     encoder = observed_encoder(config).create()
     demos = load_demos(config, encoder=encoder)
     if demo_identity(demos.summary()) != demo_identity(header["demonstrations"]):
