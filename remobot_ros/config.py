@@ -487,7 +487,13 @@ class _StoreSetting(argparse.Action):
     """Stores the value; a former flag name (``--k``) is taken with a warning naming the new
     one (``--remobot.k``), as a former ROS parameter name is."""
 
-    def __call__(self, parser, namespace, values, option_string=None):  # type: ignore[no-untyped-def]
+    def __call__(
+        self,
+        parser: argparse.ArgumentParser,
+        namespace: argparse.Namespace,
+        values: Any,
+        option_string: str | None = None,
+    ) -> None:
         _warn_former(option_string, self.option_strings[0])
         setattr(namespace, self.dest, values)
 
@@ -495,7 +501,13 @@ class _StoreSetting(argparse.Action):
 class _SwitchSetting(argparse.BooleanOptionalAction):
     """``--flag`` / ``--no-flag``, with :class:`_StoreSetting`'s warning for former names."""
 
-    def __call__(self, parser, namespace, values, option_string=None):  # type: ignore[no-untyped-def]
+    def __call__(
+        self,
+        parser: argparse.ArgumentParser,
+        namespace: argparse.Namespace,
+        values: Any,
+        option_string: str | None = None,
+    ) -> None:
         _warn_former(option_string, self.option_strings[0])
         super().__call__(parser, namespace, values, option_string)
 
