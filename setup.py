@@ -38,6 +38,8 @@ CORE = [
 EXTRAS = {
     # the paper's encoder; torch is pinned to the CPU wheel the project is tested with
     "encoders": ["torch==2.13.0", "transformers>=4.45", "safetensors"],
+    # the Diffusion Policy baseline (remobot eval --method diffusion): its noise schedulers
+    "diffusion": ["torch==2.13.0", "diffusers>=0.30"],
     "sim": ["pybullet>=3.2.6", "gymnasium>=1.0"],
     "dds": ["cyclonedds>=11,<12"],
     "plots": ["matplotlib>=3.8", "imageio>=2.31"],

@@ -15,6 +15,7 @@ from remobot_ros.errors import MissingDependencyError
 EXTRAS: dict[str, tuple[str, str]] = {
     "torch": ("encoders", "torch==2.13.0"),
     "transformers": ("encoders", "transformers"),
+    "diffusers": ("diffusion", "diffusers"),
     "ot": ("core", "pot"),
     "pybullet": ("sim", "pybullet"),
     "cyclonedds": ("dds", "cyclonedds"),

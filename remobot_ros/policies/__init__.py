@@ -18,6 +18,7 @@ name           title               options    what
 ``no_action``  w/o Act Sim.        remobot    no action score
 ``state_only`` State Only          remobot    the nearest state's action
 ``vinn``       VINN                vinn       k-NN vote (:mod:`.vinn`)
+``diffusion``  Diffusion Policy    diffusion  a denoiser on frames (:mod:`.diffusion`)
 ``gsr``        GSR                 gsr        graph search, relabel, clone (:mod:`.gsr`)
 ``baku``       BAKU                baku       a causal transformer of chunks (:mod:`.baku`)
 ``bc``         BC                  bc         an MLP trained here (:mod:`.bc`)
@@ -30,7 +31,7 @@ trains), plus its line in :data:`BUILTIN_METHODS`, or a :func:`register_method` 
 
 from __future__ import annotations
 
-from remobot_ros.policies import baku, bc, gsr, remobot, vinn
+from remobot_ros.policies import baku, bc, diffusion, gsr, remobot, vinn
 from remobot_ros.policies.demos import DemoSet
 from remobot_ros.policies.recipe import PolicyRecipe
 from remobot_ros.policies.registry import (
@@ -60,6 +61,7 @@ BUILTIN_METHODS: tuple[MethodSpec, ...] = (
     remobot.spec("no_action", "w/o Act Sim.", "ReMoBot without the action score"),
     remobot.spec("state_only", "State Only", "the action of the nearest demonstration state"),
     vinn.SPEC,
+    diffusion.SPEC,
     gsr.SPEC,
     baku.SPEC,
     bc.SPEC,
