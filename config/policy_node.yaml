@@ -24,6 +24,21 @@ policy_node:
     vinn:
       k: 10  # VINN: neighbours in the vote
       temperature: 1.0  # VINN: kernel exp(-d / temperature), > 0
+    diffusion:
+      width: 32  # Diffusion: width of the frames it sees
+      height: 24  # Diffusion: height of the frames it sees
+      obs_horizon: 2  # Diffusion: frames observed (the latest)
+      horizon: 4  # Diffusion: primitives predicted per step (the first is executed)
+      epochs: 60  # Diffusion: training epochs
+      batch_size: 32  # Diffusion: mini-batch size
+      lr: 0.001  # Diffusion: AdamW learning rate, > 0
+      hidden: 256  # Diffusion: hidden units of the denoiser MLP
+      embed: 64  # Diffusion: embedding of one frame by the CNN
+      train_steps: 100  # Diffusion: diffusion timesteps of the DDPM schedule
+      sample_steps: 10  # Diffusion: denoising steps per decision (<= train_steps)
+      sampler: "ddim"  # Diffusion: the sampling scheduler
+      prediction: "sample"  # Diffusion: what the denoiser predicts, the clean chunk or the noise
+      shift: 1  # Diffusion: random shift of the training frames, pixels (0: none)
     gsr:
       neighbours: 5  # GSR: nearest states considered for links
       link_scale: 0.5  # GSR: link threshold in median consecutive-step distances, >= 0

@@ -4,6 +4,7 @@ options, and runs (and replays) through the evaluation harness."""
 from __future__ import annotations
 
 import json
+import sys
 from dataclasses import replace
 
 import numpy as np
@@ -11,7 +12,7 @@ import pytest
 import torch
 
 from remobot_ros.encoders import get_encoder
-from remobot_ros.errors import ConfigError, DatasetError
+from remobot_ros.errors import ConfigError, DatasetError, MissingDependencyError
 from remobot_ros.eval.config import EvalConfig
 from remobot_ros.eval.replay import replay_trial
 from remobot_ros.eval.runner import evaluate
@@ -211,3 +212,9 @@ def test_an_evaluation_on_the_toy_and_its_replay(tmp_path):
     recorded = next(t for t in run.trials if t["index"] == 0)
     assert replayed.reproduced
     assert replayed.replayed["actions"] == recorded["actions"]
+
+
+def test_without_diffusers_the_error_names_the_extra(demos, monkeypatch):
+    monkeypatch.setitem(sys.modules, "diffusers", None)  # an import of it fails
+    with pytest.raises(MissingDependencyError, match=r"remobot_ros\[diffusion\]"):
+        train(demos, SMALL)

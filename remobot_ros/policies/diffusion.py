@@ -13,10 +13,14 @@ Action: a chunk of ``horizon`` primitives (the demonstration's action at this fr
 the next ``horizon - 1``, its last one repeated past the episode's end), each primitive a
 one-hot vector scaled to {-1, 1}: a (horizon, C) array, C the number of primitives. The
 denoiser is an MLP on the noisy chunk, the observation embedding and a sinusoidal
-embedding of the diffusion timestep; it predicts the noise (epsilon) under a DDPM
-schedule (``diffusers.DDPMScheduler``, squared-cosine betas, ``train_steps`` steps,
-samples clipped to [-1, 1]); loss: mean squared error. Training augments the frames with
-a random shift of up to ``shift`` pixels (Diffusion Policy's random crop).
+embedding of the diffusion timestep, trained under a DDPM schedule
+(``diffusers.DDPMScheduler``, squared-cosine betas, ``train_steps`` steps, samples
+clipped to [-1, 1]) with a mean squared error. It predicts the clean chunk
+(``prediction="sample"``, one of the two parameterisations Diffusion Policy's code
+offers) by default: with ~700 rows and the few epochs two cores allow, the noise
+(``"epsilon"``, Diffusion Policy's default) is learnt far more slowly (a constant chunk,
+300 Adam steps: loss 0.75 against 0.0002). Training augments the frames with a random
+shift of up to ``shift`` pixels (Diffusion Policy's random crop).
 
 Acting: Gaussian noise denoised in ``sample_steps`` steps (DDIM by default, or DDPM),
 the chunk's first row decoded to the nearest primitive's vector (for one-hot vectors in
@@ -354,12 +358,11 @@ def fit(
 
 
 def _save(weights: DiffusionWeights, path: Path) -> None:
-    with open(path, "wb") as fh:
-        np.savez(
-            fh,
-            losses=np.asarray(weights.losses, dtype=np.float64),
-            **{f"w/{k}": v for k, v in weights.state.items()},
-        )
+    """One ``.npz``: ``losses`` (epochs,) float64 and ``w/<name>`` per weight."""
+    arrays: dict[str, Any] = {f"w/{k}": v for k, v in weights.state.items()}
+    arrays["losses"] = np.asarray(weights.losses, dtype=np.float64)
+    with open(path, "wb") as fh:  # a file object: savez adds no suffix to it
+        np.savez(fh, **arrays)
 
 
 def _load(path: Path) -> DiffusionWeights:
