@@ -29,7 +29,7 @@ policy_node:
       height: 24  # Diffusion: height of the frames it sees
       obs_horizon: 2  # Diffusion: frames observed (the latest)
       horizon: 4  # Diffusion: primitives predicted per step (the first is executed)
-      epochs: 60  # Diffusion: training epochs
+      epochs: 20  # Diffusion: training epochs
       batch_size: 32  # Diffusion: mini-batch size
       lr: 0.001  # Diffusion: AdamW learning rate, > 0
       hidden: 256  # Diffusion: hidden units of the denoiser MLP

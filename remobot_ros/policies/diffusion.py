@@ -87,7 +87,7 @@ class DiffusionOptions:
     horizon: int = option(
         4, "Diffusion: primitives predicted per step (the first is executed)", minimum=1, maximum=16
     )
-    epochs: int = option(60, "Diffusion: training epochs", minimum=1)
+    epochs: int = option(20, "Diffusion: training epochs", minimum=1)
     batch_size: int = option(32, "Diffusion: mini-batch size", minimum=1)
     lr: float = option(1e-3, "Diffusion: AdamW learning rate, > 0")
     hidden: int = option(256, "Diffusion: hidden units of the denoiser MLP", minimum=8)
