@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 import torch
 
+from remobot_ros.cli import main
 from remobot_ros.encoders import get_encoder
 from remobot_ros.errors import ConfigError, DatasetError, MissingDependencyError
 from remobot_ros.eval.config import EvalConfig
-from remobot_ros.eval.replay import replay_trial
 from remobot_ros.eval.runner import evaluate
 from remobot_ros.eval.toy import build_demos
 from remobot_ros.policies import MethodOptions, get_method
@@ -186,7 +186,10 @@ def test_registered_as_a_method_observing_frames():
     assert spec.encoder(SMALL, "dinov2-small").create().id == "thumbnail-16x12"
 
 
-def test_an_evaluation_on_the_toy_and_its_replay(tmp_path):
+def test_an_evaluation_on_the_toy_and_its_replay(tmp_path, monkeypatch):
+    calls = []
+    real_fit = dp.fit
+    monkeypatch.setattr(dp, "fit", lambda *a, **kw: calls.append(1) or real_fit(*a, **kw))
     config = EvalConfig(
         task="table_uncover",
         method="diffusion",
@@ -199,6 +202,7 @@ def test_an_evaluation_on_the_toy_and_its_replay(tmp_path):
     run = evaluate(config, progress=False)
     assert not run.errors
     assert len(run.trials) == 2
+    assert calls == [1]
     header = json.loads((run.out_dir / "run.json").read_text())
     assert header["encoder_id"] == "thumbnail-16x12"
     policy = header["policy"]
@@ -206,12 +210,18 @@ def test_an_evaluation_on_the_toy_and_its_replay(tmp_path):
     assert (tmp_path / "checkpoints" / policy["checkpoint"]).is_file()
     assert len(policy["train_loss_first_last"]) == 2
     # resuming the same run loads the checkpoint: the recorded policy is the same
-    again = evaluate(replace(config, trials=2), progress=False)
+    again = evaluate(config, progress=False)
     assert again.header["policy"] == header["policy"]
-    replayed = replay_trial(run.out_dir, 0, out=tmp_path / "replay")
+    out = tmp_path / "replay"
+    assert main(["eval", "replay", str(run.out_dir), "--trial", "0", "--out", str(out)]) == 0
+    replayed = json.loads((out / "replay.json").read_text())
     recorded = next(t for t in run.trials if t["index"] == 0)
-    assert replayed.reproduced
-    assert replayed.replayed["actions"] == recorded["actions"]
+    assert replayed["reproduced"] is True
+    assert replayed["replayed"]["actions"] == recorded["actions"]
+    assert [d["action"] for d in replayed["decisions"]] == recorded["actions"]
+    # neither the resumed run nor the replay trained again
+    assert calls == [1]
+    assert len(list((tmp_path / "checkpoints").glob("diffusion-*.npz"))) == 1
 
 
 def test_without_diffusers_the_error_names_the_extra(demos, monkeypatch):

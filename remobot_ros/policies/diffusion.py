@@ -468,11 +468,13 @@ class DiffusionPolicy:
                 x = self._sampler.step(out, t, x, generator=self._generator).prev_sample
         chunk = x.reshape(self.options.horizon, NUM_PRIMITIVES).numpy()
         ids = [int(np.argmax(row)) for row in chunk]
-        self._last = {"chunk": [parse_primitive(i).wire_name for i in ids]}
+        names = [parse_primitive(i).wire_name for i in ids]
+        self._last = {"action": names[0], "chunk": names}
         return ids[0]
 
     def explain(self) -> dict[str, Any]:
-        """The last decision: the primitives of the denoised chunk (the first executed)."""
+        """The last decision: ``action``, the primitive executed, and ``chunk``, the
+        denoised chunk's primitives (the first is the one executed)."""
         return dict(self._last)
 
 
