@@ -186,9 +186,16 @@ def test_registered_and_evaluated_on_the_toy_then_replayed(tmp_path, capsys):
     assert main(["eval", "replay", str(run), "--trial", "0", "--out", str(tmp_path / "r")]) == 0
     replayed = json.loads((tmp_path / "r" / "replay.json").read_text())
     assert replayed["reproduced"] is True
+    assert replayed["same_policy"] is True
     recorded = next(t for t in trials if t["index"] == 0)
     assert replayed["recorded"]["actions"] == recorded["actions"]
     # the replay loaded the run's checkpoint: no second copy, the file untouched
     assert [p.name for p in out.rglob(policy["checkpoint"])] == [policy["checkpoint"]]
     assert checkpoint.stat().st_mtime_ns == mtime
     assert not (run / "checkpoints").exists()
+    # a run whose recorded training is not the one the replay has: said, not hidden
+    header["policy"]["train_loss_first_last"] = [9.0, 9.0]
+    (run / "run.json").write_text(json.dumps(header))
+    assert main(["eval", "replay", str(run), "--trial", "0", "--out", str(tmp_path / "r2")]) == 0
+    assert json.loads((tmp_path / "r2" / "replay.json").read_text())["same_policy"] is False
+    assert "trained again and its training differs" in capsys.readouterr().err

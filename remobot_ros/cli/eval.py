@@ -320,6 +320,12 @@ def _replay(args: argparse.Namespace) -> int:
         f"trial {r['index']} (seed {r['seed']}): {verdict} after {result.replayed['steps']} steps; "
         f"wrote {result.gif}, {result.filmstrip}, {result.out_dir / 'replay.json'}"
     )
+    if not result.same_policy:
+        print(
+            "note: the method trained again and its training differs from the run's "
+            "(checkpoint or losses): the replay acts with other weights",
+            file=sys.stderr,
+        )
     if result.reproduced:
         print("the replay repeated the recorded primitives exactly")
         return 0

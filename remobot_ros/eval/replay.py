@@ -46,6 +46,8 @@ class ReplayResult:
     out_dir: Path
     gif: Path
     filmstrip: Path
+    #: whether the policy was the run's (a method that trains: same checkpoint and losses)
+    same_policy: bool = True
 
     @property
     def reproduced(self) -> bool:
@@ -218,7 +220,10 @@ def replay_trial(
             f"the demonstrations under {config.bags}/{config.task} are not the ones of "
             f"{run_dir} (episodes or bag digests differ): the replay would be another episode"
         )
-    policy = method_recipe(config, demos).build()
+    recipe = method_recipe(config, demos)
+    policy = recipe.build()
+    # a method that trains: the same training as the run's (its checkpoint and losses)
+    same_policy = recipe.describe() == header.get("policy", recipe.describe())
     env = resolve(env_factory or header["env_factory"])(config.task, variation=config.variation)
     task = get_task(config.task)
     steps: list[StepRecord] = []
@@ -286,6 +291,7 @@ def replay_trial(
             "replay_git": records.git_commit(),
             "reproduced": diff is None,
             "first_difference": diff,
+            "same_policy": same_policy,
             "recorded": trial,
             "replayed": replayed,
             "decisions": decisions[1:],
@@ -299,6 +305,7 @@ def replay_trial(
         out_dir=out_dir,
         gif=gif,
         filmstrip=strip,
+        same_policy=same_policy,
     )
 
 
