@@ -7,6 +7,13 @@ An encoder turns RGB frames into feature rows::
 
 ``dinov2-small`` (the paper's encoder) imports torch and transformers only when it
 is created; importing this package imports neither.
+
+An encoder that is trained on the demonstrations' frames (``byol``) registers a ``fit``
+with its factory: where a run is prepared (``remobot eval``, the policy node),
+:func:`encoder_fit` says it must be trained first, and its ``fit`` returns the options
+that create the trained one (``{"checkpoint": <file>}``). ``fit(frames, *, seed,
+cache_dir, progress)`` gets ``frames(name, options)``: the run's demonstrations encoded
+by the encoder registered as ``name`` with ``options`` (e.g. a thumbnail).
 """
 
 from __future__ import annotations
@@ -34,13 +41,30 @@ class Encoder(Protocol):
 
 
 _REGISTRY: dict[str, Callable[..., Encoder]] = {}
+_FITS: dict[str, Callable[..., dict[str, Any]]] = {}
 #: The encoder used where none is named: weight-free, so it works on any machine.
 DEFAULT_ENCODER = "thumbnail"
 
 
-def register_encoder(name: str, factory: Callable[..., Encoder]) -> None:
-    """Make ``get_encoder(name, **options)`` call ``factory(**options)``."""
+def register_encoder(
+    name: str,
+    factory: Callable[..., Encoder],
+    *,
+    fit: Callable[..., dict[str, Any]] | None = None,
+) -> None:
+    """Make ``get_encoder(name, **options)`` call ``factory(**options)``; ``fit``: the
+    encoder is trained on the demonstrations' frames first (module doc)."""
     _REGISTRY[name] = factory
+    if fit is None:
+        _FITS.pop(name, None)
+    else:
+        _FITS[name] = fit
+
+
+def encoder_fit(name: str) -> Callable[..., dict[str, Any]] | None:
+    """The training hook of the encoder ``name`` (None: it needs no training)."""
+    _register_builtins()
+    return _FITS.get(name)
 
 
 def encoder_names() -> tuple[str, ...]:
@@ -103,12 +127,16 @@ def _register_builtins() -> None:
     from remobot_ros.encoders.dinov2 import Dinov2Encoder
 
     register_encoder("dinov2-small", Dinov2Encoder)
+    from remobot_ros.encoders.byol import ByolEncoder, fit_for_run
+
+    register_encoder("byol", ByolEncoder, fit=fit_for_run)
 
 
 __all__ = [
     "DEFAULT_ENCODER",
     "Encoder",
     "check_images",
+    "encoder_fit",
     "encoder_names",
     "encoder_option",
     "get_encoder",

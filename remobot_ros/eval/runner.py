@@ -52,30 +52,43 @@ CHECKPOINTS_DIR = "checkpoints"
 
 
 # --- pieces ----------------------------------------------------------------------------
-def observed_encoder(config: EvalConfig, *, progress: bool = False) -> EncoderChoice:
+def observed_encoder(
+    config: EvalConfig, *, progress: bool = False, cache_dir: Path | None = None
+) -> EncoderChoice:
     """The encoder the run's method observes through; a method that trains its encoder
-    (``TRAINED_ENCODER``) trains it here on the run's demonstration frames, its files
-    under ``<out>/checkpoints/``."""
+    (``TRAINED_ENCODER``), or an encoder trained on the frames (``--encoder byol``), is
+    trained here on the run's demonstration frames, its files under
+    ``<out>/checkpoints/`` (``cache_dir``: another folder, e.g. a replay's run's)."""
     spec = get_method(config.method)
     return spec.prepare_encoder(
         config.method_options,
         config.encoder,
         frames=lambda choice: load_demos(config, encoder=choice.create()),
         seed=config.seed,
-        cache_dir=Path(config.out) / CHECKPOINTS_DIR,
+        cache_dir=Path(config.out) / CHECKPOINTS_DIR if cache_dir is None else cache_dir,
         progress=progress,
     )
 
 
-def method_recipe(config: EvalConfig, demos: DemoSet, *, progress: bool = False) -> PolicyRecipe:
+def _trained_encoder(encoder: Any) -> dict[str, Any]:
+    """``{"encoder": ...}``, which weights an encoder trained for the run has (its
+    ``describe()``: the checkpoint's file name and loss), for ``run.json``; else ``{}``."""
+    describe = getattr(encoder, "describe", None)
+    return {"encoder": describe()} if callable(describe) else {}
+
+
+def method_recipe(
+    config: EvalConfig, demos: DemoSet, *, progress: bool = False, cache_dir: Path | None = None
+) -> PolicyRecipe:
     """The run's method prepared on ``demos`` (a method that trains trains here, seeded
-    by the run's seed; one that caches its training keeps it under ``<out>/checkpoints/``)."""
+    by the run's seed; one that caches its training keeps it under ``<out>/checkpoints/``,
+    or ``cache_dir``)."""
     return PolicyRecipe(
         config.method,
         demos,
         config.method_options,
         seed=config.seed,
-        cache_dir=Path(config.out) / CHECKPOINTS_DIR,
+        cache_dir=Path(config.out) / CHECKPOINTS_DIR if cache_dir is None else cache_dir,
         progress=progress,
     )
 
@@ -285,6 +298,7 @@ def evaluate(
         "config": config.fingerprint(),
         "env_factory": factory if isinstance(factory, str) else _callable_name(factory),
         "encoder_id": encoder.id,
+        **_trained_encoder(encoder),
         "policy": recipe.describe(),
         "demonstrations": demos.summary(),
         "git": records.git_commit(),

@@ -69,20 +69,80 @@ class PolicyParts:
     bag_dir: Path | None
 
 
-def make_encoder(config: PolicyNodeConfig) -> Any:
-    """The encoder the node's method observes through (its ``encoder``, or for a method
-    that observes frames their thumbnail)."""
+#: where, under the cache folder, the node keeps the encoders it trains (``byol``)
+CHECKPOINTS_FOLDER = "checkpoints"
+#: the seed of what the node trains (an evaluation's default ``--seed``, so a node and a
+#: run on the same demonstrations make the same weights)
+TRAINING_SEED = 0
+
+
+def trains_encoder(config: PolicyNodeConfig) -> bool:
+    """Whether the node's encoder is trained on the demonstrations' frames first (a
+    ``TRAINED_ENCODER`` method such as ``vinn_byol``, or ``encoder:=byol``)."""
+    from remobot_ros.encoders import encoder_fit
+
     spec = get_method(config.method)
-    if spec.fit_encoder is not None:
-        raise ConfigError(
-            f"method {config.method!r} trains the encoder it observes through on the "
-            "demonstrations' frames first: the policy node does not run such a method yet "
-            "(remobot eval does)"
-        )
     choice = spec.encoder(config.method_options, config.encoder)
+    return spec.fit_encoder is not None or (
+        encoder_fit(choice.name) is not None and not choice.options
+    )
+
+
+def make_encoder(
+    config: PolicyNodeConfig, *, bag_dir: Path | None = None, progress: bool = False
+) -> Any:
+    """The encoder the node's method observes through (its ``encoder``, or for a method
+    that observes frames their thumbnail). One trained on the demonstrations' frames
+    (:func:`trains_encoder`) is trained here on the frames of the bags in ``bag_dir``,
+    or loaded from ``<cache_dir>/checkpoints/`` where it was trained before.
+
+    Raises:
+        ConfigError: such an encoder without a bag folder to train it on.
+    """
+    spec = get_method(config.method)
+    choice = spec.encoder(config.method_options, config.encoder)
+    if trains_encoder(config):
+        if bag_dir is None:
+            raise ConfigError(
+                f"method {config.method!r} with encoder {config.encoder!r} trains its encoder "
+                "on the demonstrations' frames: give a bag folder (dataset:=<folder> or the "
+                "task's bags), not a .npz dataset"
+            )
+        choice = _trained_choice(config, bag_dir, progress=progress)
     if choice.name.startswith("dinov2"):
         return choice.create(path=config.weights or None, offline=config.offline)
     return choice.create()
+
+
+def _trained_choice(config: PolicyNodeConfig, bag_dir: Path, *, progress: bool) -> Any:
+    """Train (or load) the node's encoder on the frames of ``bag_dir`` (seed
+    :data:`TRAINING_SEED`), as an evaluation's ``observed_encoder`` does."""
+    import logging
+
+    from remobot_ros.bags import load_or_build_dataset
+    from remobot_ros.resources import cache_dir
+
+    def frames(choice: Any) -> DemoSet:
+        data = load_or_build_dataset(
+            bag_dir, encoder=choice.create(), progress=progress, cache_root=config.cache_dir or None
+        )
+        return DemoSet.from_dataset(data)
+
+    folder = cache_dir(config.cache_dir or None) / CHECKPOINTS_FOLDER
+    logging.getLogger(__name__).info(
+        "training the encoder of %s on the frames of %s (or loading it from %s)",
+        config.method,
+        bag_dir,
+        folder,
+    )
+    return get_method(config.method).prepare_encoder(
+        config.method_options,
+        config.encoder,
+        frames=frames,
+        seed=TRAINING_SEED,
+        cache_dir=folder,
+        progress=progress,
+    )
 
 
 def load_parts(
@@ -94,7 +154,9 @@ def load_parts(
     (built on first use and cached in the user cache folder, or ``cache_dir``), or
     empty: the bags of ``task`` under ``bags`` (relative: the working directory, then
     the shipped demonstrations in the package's share directory). Any registered method
-    runs (``method``); one that trains trains here, on the dataset.
+    runs (``method``); one that trains trains here, on the dataset; one whose encoder is
+    trained on the frames (``vinn_byol``, ``encoder:=byol``) trains that first, on the
+    bags' frames (:func:`make_encoder`).
 
     Raises:
         DatasetError: no dataset, or one made with another encoder.
@@ -102,9 +164,9 @@ def load_parts(
     from remobot_ros.bags import load_or_build_dataset
     from remobot_ros.retrieval import RetrievalDataset
 
-    encoder = make_encoder(config) if encoder is None else encoder
     source = Path(config.dataset).expanduser() if config.dataset else None
     if source is not None and source.suffix == ".npz":
+        encoder = make_encoder(config) if encoder is None else encoder
         dataset = RetrievalDataset.load(source)
         bag_dir: Path | None = source.parent
         if dataset.encoder_id != encoder.id:
@@ -118,6 +180,8 @@ def load_parts(
         )
         if not bag_dir.is_dir():
             raise DatasetError(f"dataset {str(bag_dir)!r} is neither a .npz file nor a folder")
+        if encoder is None:
+            encoder = make_encoder(config, bag_dir=bag_dir, progress=progress)
         dataset = load_or_build_dataset(
             bag_dir, encoder=encoder, progress=progress, cache_root=config.cache_dir or None
         )
@@ -285,12 +349,12 @@ class PolicyNode:
         """
         old, changed = self.config, _changed(self.config, config)
         if (config.method, config.method_options) != (old.method, old.method_options):
-            wanted = get_method(config.method).encoder(config.method_options, config.encoder)
-            current = get_method(old.method).encoder(old.method_options, old.encoder)
+            wanted, current = _encoder_plan(config), _encoder_plan(old)
             if wanted != current:
+                trained = " trained on these options" if len(wanted) > 1 else ""
                 raise ConfigError(
-                    f"method {config.method!r} observes through encoder {wanted.name} "
-                    f"{dict(wanted.options)}, the node's dataset was made with "
+                    f"method {config.method!r} observes through encoder {wanted[0].name} "
+                    f"{dict(wanted[0].options)}{trained}, the node's dataset was made with "
                     f"{self.parts.encoder.id}: restart the node with method:={config.method}"
                 )
             self._next_policy = make_policy(self.parts.dataset, config)
@@ -369,6 +433,17 @@ class PolicyNode:
         else:
             self._warned.add(key)
             self.log.warning(text)
+
+
+def _encoder_plan(config: PolicyNodeConfig) -> tuple[Any, ...]:
+    """What the node's encoder is made from: the method's choice and, for a method that
+    trains its encoder (``vinn_byol``), the method and all its options (a change there
+    would train another; ``encoder:=byol`` trains with its defaults, whatever the method)."""
+    spec = get_method(config.method)
+    choice = spec.encoder(config.method_options, config.encoder)
+    if spec.fit_encoder is None:
+        return (choice,)
+    return (choice, config.method, to_dict(config.method_options))
 
 
 def _changed(old: Any, new: Any) -> dict[str, Any]:

@@ -9,20 +9,21 @@
 
 The built-in methods, one registration each (:data:`BUILTIN_METHODS`):
 
-=============  ==================  =========  =======================================
+=============  ==================  =========  ==================================================
 name           title               options    what
-=============  ==================  =========  =======================================
+=============  ==================  =========  ==================================================
 ``remobot``    ReMoBot             remobot    the paper's rule (retrieval core)
 ``dtw``        ReMoBot (DTW)       remobot    DTW instead of OT in the filter
 ``no_traj``    w/o Traj Sim.       remobot    no trajectory filter
 ``no_action``  w/o Act Sim.        remobot    no action score
 ``state_only`` State Only          remobot    the nearest state's action
 ``vinn``       VINN                vinn       k-NN vote (:mod:`.vinn`)
+``vinn_byol``  VINN (BYOL)         vinn_byol  k-NN vote over a BYOL encoder (:mod:`.vinn_byol`)
 ``diffusion``  Diffusion Policy    diffusion  a denoiser on frames (:mod:`.diffusion`)
 ``gsr``        GSR                 gsr        graph search, relabel, clone (:mod:`.gsr`)
 ``baku``       BAKU                baku       a causal transformer of chunks (:mod:`.baku`)
 ``bc``         BC                  bc         an MLP trained here (:mod:`.bc`)
-=============  ==================  =========  =======================================
+=============  ==================  =========  ==================================================
 
 Adding one is a module with its options dataclass and ``make`` (and ``train`` if it
 trains), plus its line in :data:`BUILTIN_METHODS`, or a :func:`register_method` call
@@ -31,7 +32,7 @@ trains), plus its line in :data:`BUILTIN_METHODS`, or a :func:`register_method` 
 
 from __future__ import annotations
 
-from remobot_ros.policies import baku, bc, diffusion, gsr, remobot, vinn
+from remobot_ros.policies import baku, bc, diffusion, gsr, remobot, vinn, vinn_byol
 from remobot_ros.policies.demos import DemoSet
 from remobot_ros.policies.recipe import PolicyRecipe
 from remobot_ros.policies.registry import (
@@ -61,6 +62,7 @@ BUILTIN_METHODS: tuple[MethodSpec, ...] = (
     remobot.spec("no_action", "w/o Act Sim.", "ReMoBot without the action score"),
     remobot.spec("state_only", "State Only", "the action of the nearest demonstration state"),
     vinn.SPEC,
+    vinn_byol.SPEC,
     diffusion.SPEC,
     gsr.SPEC,
     baku.SPEC,

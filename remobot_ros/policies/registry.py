@@ -137,13 +137,26 @@ class MethodSpec:
     ) -> EncoderChoice:
         """The encoder ``act()`` observes through, trained first for
         :data:`TRAINED_ENCODER` (``frames(choice)`` returns the demonstrations encoded by
-        ``choice``, the thumbnail of :meth:`encoder`); else :meth:`encoder`."""
+        ``choice``, the thumbnail of :meth:`encoder`), or when :meth:`encoder` is one
+        the encoder registry trains on the frames (``--encoder byol``:
+        :func:`remobot_ros.encoders.encoder_fit`); else :meth:`encoder`."""
+        from remobot_ros.encoders import encoder_fit
+
         choice = self.encoder(options, run_encoder)
-        if self.fit_encoder is None:
+        if self.fit_encoder is not None:
+            return self.fit_encoder(
+                frames(choice), options, seed=seed, cache_dir=cache_dir, progress=progress
+            )
+        fit = encoder_fit(choice.name)
+        if fit is None or choice.options:
             return choice
-        return self.fit_encoder(
-            frames(choice), options, seed=seed, cache_dir=cache_dir, progress=progress
+        trained = fit(
+            lambda name, opts: frames(EncoderChoice(name, tuple(sorted(opts.items())))),
+            seed=seed,
+            cache_dir=cache_dir,
+            progress=progress,
         )
+        return EncoderChoice(choice.name, tuple(sorted(trained.items())))
 
     def recorded_options(self, options: Any, seed: int) -> dict[str, Any]:
         """The options as the results record them (module doc)."""
