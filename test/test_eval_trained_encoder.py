@@ -111,6 +111,21 @@ def test_a_fit_encoder_goes_with_trained_encoder_only():
         )  # fmt: skip
 
 
-def test_the_policy_node_says_it_cannot_run_such_a_method_yet(registered):
-    with pytest.raises(ConfigError, match="the policy node does not run such a method yet"):
-        make_encoder(PolicyNodeConfig(method=SPEC.name))
+def test_the_policy_node_trains_such_an_encoder_on_its_bags_frames(registered, tmp_path):
+    from remobot_ros.bags.synthetic import write_synthetic_demo
+    from remobot_ros.primitives import Primitive
+
+    bags = tmp_path / "table_uncover"
+    for seed in range(2):
+        actions = [Primitive.BODY_FORWARD, Primitive.GRASP, Primitive.ARM_LEFT]
+        write_synthetic_demo(bags / f"demo_{seed:03d}", actions, seed=seed, height=48, width=64)
+    config = PolicyNodeConfig(method=SPEC.name, dataset=str(bags), cache_dir=str(tmp_path / "c"))
+    encoder = make_encoder(config, bag_dir=bags)
+    assert encoder.id == "thumbnail-4x3"  # the fitted one, not the frames it was fit on
+    [(shape, seed, cache)] = FIT_CALLS
+    assert shape == (6, 8 * 6 * 3)  # both demonstrations' frames, at the options' size
+    assert seed == 0
+    assert cache == str(tmp_path / "c" / "checkpoints")
+    npz = PolicyNodeConfig(method=SPEC.name, dataset=str(tmp_path / "ds.npz"))
+    with pytest.raises(ConfigError, match="give a bag folder .*not a .npz dataset"):
+        make_encoder(npz)

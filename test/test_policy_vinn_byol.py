@@ -202,3 +202,90 @@ def test_encoder_byol_serves_any_method(tiny_byol_default, tmp_path, capsys):
     assert len(list((tmp_path / "checkpoints").glob("byol-*.pt"))) == 1
     replayed = replay_trial(run_json.parent, 0, out=tmp_path / "replay")
     assert replayed.reproduced
+
+
+@pytest.fixture(scope="module")
+def bag_root(tmp_path_factory):
+    """Three synthetic demonstration bags of table_uncover (64x48 frames)."""
+    from remobot_ros.bags.synthetic import write_synthetic_demo
+    from remobot_ros.primitives import Primitive as P
+
+    root = tmp_path_factory.mktemp("bags")
+    plans = [
+        [P.BODY_FORWARD, P.BODY_FORWARD, P.ARM_DOWN, P.GRASP, P.ARM_LEFT, P.RELEASE],
+        [P.BODY_LEFT, P.ARM_UP, P.ARM_UP, P.GRASP, P.BODY_BACKWARD, P.RELEASE],
+        [P.BODY_TURN_LEFT, P.BODY_FORWARD, P.ARM_DOWN, P.GRASP, P.ARM_RIGHT, P.RELEASE],
+    ]
+    for seed, actions in enumerate(plans):
+        write_synthetic_demo(
+            root / TASK / f"demo_{seed:03d}", actions, seed=seed, height=48, width=64
+        )
+    return root
+
+
+def _node_primitives(parts, frames) -> list[int]:
+    """The node's step protocol (PolicyLoop) over ``frames``, one acknowledgement after each
+    decision: the primitives it publishes."""
+    from remobot_ros.nodes.policy_loop import PolicyLoop, PolicyNodeConfig
+
+    loop = PolicyLoop(encoder=parts.encoder, policy=parts.policy, config=PolicyNodeConfig())
+    out, now = [], 1_000
+    for rgb in frames:
+        decision = loop.on_frame(rgb, now + 1, now + 2)
+        assert decision is not None
+        out.append(int(decision.primitive))
+        loop.on_executed(None, now + 3)
+        now += 1_000
+    return out
+
+
+def _frames() -> list[np.ndarray]:
+    from remobot_ros.bags.synthetic import synthetic_frame
+
+    return [
+        synthetic_frame(step, seed=seed, height=48, width=64)
+        for seed in (0, 1, 2, 7)
+        for step in range(6)
+    ]
+
+
+def test_the_policy_node_trains_byol_at_start_and_acts_as_the_evaluation(bag_root, tmp_path):
+    from remobot_ros.eval.runner import load_demos, method_recipe, observed_encoder
+    from remobot_ros.nodes.policy_loop import PolicyNodeConfig
+    from remobot_ros.nodes.policy_node import load_parts
+
+    options = MethodOptions(vinn_byol=TINY)
+    config = EvalConfig(
+        task=TASK, method="vinn_byol", env="toy", dataset="bags", bags=str(bag_root), demos=3,
+        out=str(tmp_path / "run"), options=options,
+    )  # fmt: skip
+    encoder = observed_encoder(config).create()
+    demos = load_demos(config, encoder=encoder)
+    policy = method_recipe(config, demos).build()
+    policy.reset()
+    expected = [policy.act(encoder.encode(rgb)[0]) for rgb in _frames()]
+    assert len(set(expected)) > 1  # the frames tell demonstration states apart
+    node_config = PolicyNodeConfig(
+        dataset=str(bag_root / TASK), method="vinn_byol", options=options,
+        cache_dir=str(tmp_path / "node-cache"),
+    )  # fmt: skip
+    parts = load_parts(node_config)  # trains BYOL on the bags' frames (its own cache)
+    assert parts.encoder.id == encoder.id  # the same weights as the evaluation's
+    assert list((tmp_path / "node-cache" / "checkpoints").glob("byol-*.pt"))
+    assert _node_primitives(parts, _frames()) == expected
+    assert load_parts(node_config).encoder.id == encoder.id  # a restart loads the cache
+
+
+def test_the_policy_node_runs_any_method_with_encoder_byol(tiny_byol_default, bag_root, tmp_path):
+    from remobot_ros.nodes.policy_loop import PolicyNodeConfig
+    from remobot_ros.nodes.policy_node import load_parts
+
+    config = PolicyNodeConfig(
+        dataset=str(bag_root / TASK), method="vinn", encoder="byol",
+        cache_dir=str(tmp_path / "c"),
+    )  # fmt: skip
+    parts = load_parts(config)
+    assert parts.encoder.id.startswith("byol-")
+    assert parts.dataset.encoder_id == parts.encoder.id
+    assert parts.dataset.features.shape[1] == TINY["dim"]
+    assert len(_node_primitives(parts, _frames()[:4])) == 4
