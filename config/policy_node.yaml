@@ -24,6 +24,20 @@ policy_node:
     vinn:
       k: 10  # VINN: neighbours in the vote
       temperature: 1.0  # VINN: kernel exp(-d / temperature), > 0
+    vinn_byol:
+      width: 64  # BYOL: width of the frames it is trained on and sees
+      height: 48  # BYOL: height of the frames it is trained on and sees
+      dim: 128  # BYOL: embedding size (the features)
+      channels: 16  # BYOL: channels of the first convolution
+      epochs: 20  # BYOL: training epochs
+      batch_size: 64  # BYOL: frames per batch
+      lr: 0.001  # BYOL: Adam learning rate, > 0
+      ema: 0.99  # BYOL: first target EMA rate, in [0, 1)
+      crop_scale: 0.6  # BYOL: random resized crop, smallest area fraction in (0, 1]
+      shift: 0.06  # BYOL: largest extra shift, a fraction of the frame
+      jitter: 0.4  # BYOL: colour jitter strength, in [0, 1)
+      k: 10  # VINN (BYOL): neighbours in the vote
+      temperature: 1.0  # VINN (BYOL): kernel exp(-d / temperature), > 0
     diffusion:
       width: 32  # Diffusion: width of the frames it sees
       height: 24  # Diffusion: height of the frames it sees
