@@ -127,5 +127,5 @@ def test_the_policy_node_trains_such_an_encoder_on_its_bags_frames(registered, t
     assert seed == 0
     assert cache == str(tmp_path / "c" / "checkpoints")
     npz = PolicyNodeConfig(method=SPEC.name, dataset=str(tmp_path / "ds.npz"))
-    with pytest.raises(ConfigError, match="give a bag folder .*not a .npz dataset"):
+    with pytest.raises(ConfigError, match=r"give a bag folder .*not a \.npz dataset"):
         make_encoder(npz)

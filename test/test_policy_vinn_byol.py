@@ -208,15 +208,16 @@ def test_encoder_byol_serves_any_method(tiny_byol_default, tmp_path, capsys):
 def bag_root(tmp_path_factory):
     """Three synthetic demonstration bags of table_uncover (64x48 frames)."""
     from remobot_ros.bags.synthetic import write_synthetic_demo
-    from remobot_ros.primitives import Primitive as P
+    from remobot_ros.primitives import Primitive
 
     root = tmp_path_factory.mktemp("bags")
     plans = [
-        [P.BODY_FORWARD, P.BODY_FORWARD, P.ARM_DOWN, P.GRASP, P.ARM_LEFT, P.RELEASE],
-        [P.BODY_LEFT, P.ARM_UP, P.ARM_UP, P.GRASP, P.BODY_BACKWARD, P.RELEASE],
-        [P.BODY_TURN_LEFT, P.BODY_FORWARD, P.ARM_DOWN, P.GRASP, P.ARM_RIGHT, P.RELEASE],
+        "body_forward body_forward arm_down grasp arm_left release",
+        "body_left arm_up arm_up grasp body_backward release",
+        "body_turn_left body_forward arm_down grasp arm_right release",
     ]
-    for seed, actions in enumerate(plans):
+    for seed, plan in enumerate(plans):
+        actions = [Primitive[name.upper()] for name in plan.split()]
         write_synthetic_demo(
             root / TASK / f"demo_{seed:03d}", actions, seed=seed, height=48, width=64
         )

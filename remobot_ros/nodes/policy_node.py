@@ -228,7 +228,13 @@ class PolicyNode:
             if config.debug_image
             else None
         )
-        self.parts = load_parts(config) if parts is None else parts
+        if parts is None and trains_encoder(config):
+            self.log.info(
+                f"method {config.method} with encoder {config.encoder}: training the encoder "
+                "on the demonstrations' frames (minutes; an epoch line on stderr), or loading "
+                "it from the cache folder's checkpoints/"
+            )
+        self.parts = load_parts(config, progress=trains_encoder(config)) if parts is None else parts
         self.loop = PolicyLoop(encoder=self.parts.encoder, policy=self.parts.policy, config=config)
         self.last_decision: Decision | None = None
         self._next_policy: Any = None  # set by apply_config, taken at the next reset
