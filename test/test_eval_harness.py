@@ -13,7 +13,7 @@ from remobot_ros.eval import records
 from remobot_ros.eval.config import EVAL_SEED_BASE, EvalConfig, eval_seed
 from remobot_ros.eval.runner import evaluate, load_demos, run_episode, smoke
 from remobot_ros.eval.toy import ToyEnv, build_demos
-from remobot_ros.policies import method_names
+from remobot_ros.policies import FEATURES, MethodOptions, get_method, method_names
 from remobot_ros.tasks import TASKS
 
 CALLS: list[int] = []
@@ -78,12 +78,19 @@ def _strip(trials):
 
 @pytest.mark.parametrize("method", method_names())
 def test_every_method_runs_on_the_toy(tmp_path, demos, method):
-    run = evaluate(_config(tmp_path, method=method, trials=2), demos=demos, progress=False)
+    # a method that sees through an encoder of its own (frames, a trained one) loads its
+    # demonstrations through it; the others get the thumbnail features made once here
+    features = get_method(method).observes == FEATURES
+    options = MethodOptions(vinn_byol={"epochs": 2})  # BYOL trains on the toy's frames
+    config = _config(tmp_path, method=method, trials=2, options=options)
+    run = evaluate(config, demos=demos if features else None, progress=False)
     assert run.complete
     assert len(run.trials) == 2
     result = records.read_json(run.out_dir / "result.json")
     assert result["config"]["method"] == method
-    assert result["encoder_id"] == "thumbnail-32x24"
+    assert result["demonstrations"]["encoder_id"] == result["encoder_id"]
+    if features:
+        assert result["encoder_id"] == "thumbnail-32x24"
     assert result["demonstrations"]["episodes"] == list(range(8))
     for t in result["trials"]:
         assert set(t["stages"]) == set(TASKS["table_uncover"].stages)

@@ -289,6 +289,12 @@ def evaluate(
     choice = observed_encoder(config, progress=progress)
     encoder = choice.create()
     demos = load_demos(config, encoder=encoder) if demos is None else demos.first(config.demos)
+    if demos.encoder_id != encoder.id:
+        raise DatasetError(
+            f"the demonstrations given were encoded with {demos.encoder_id!r}, but "
+            f"{config.method} observes through {encoder.id!r}: pass none (the run loads them "
+            "through its encoder) or ones encoded by it"
+        )
     check_seed_overlap(config, demos)
     recipe = method_recipe(config, demos, progress=progress)
     factory = env_factory if env_factory is not None else env_factory_spec(config)
