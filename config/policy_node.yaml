@@ -29,7 +29,7 @@ policy_node:
       height: 48  # BYOL: height of the frames it is trained on and sees
       dim: 128  # BYOL: embedding size (the features)
       channels: 16  # BYOL: channels of the first convolution
-      epochs: 20  # BYOL: training epochs
+      epochs: 12  # BYOL: training epochs
       batch_size: 64  # BYOL: frames per batch
       lr: 0.001  # BYOL: Adam learning rate, > 0
       ema: 0.99  # BYOL: first target EMA rate, in [0, 1)

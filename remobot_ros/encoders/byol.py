@@ -67,7 +67,7 @@ class ByolOptions:
     height: int = option(48, "BYOL: height of the frames it is trained on and sees", minimum=8)
     dim: int = option(128, "BYOL: embedding size (the features)", minimum=1)
     channels: int = option(16, "BYOL: channels of the first convolution", minimum=1)
-    epochs: int = option(20, "BYOL: training epochs", minimum=1)
+    epochs: int = option(12, "BYOL: training epochs", minimum=1)
     batch_size: int = option(64, "BYOL: frames per batch", minimum=2)
     lr: float = option(1e-3, "BYOL: Adam learning rate, > 0")
     ema: float = option(0.99, "BYOL: first target EMA rate, in [0, 1)", minimum=0.0)
