@@ -52,20 +52,18 @@ CHECKPOINTS_DIR = "checkpoints"
 
 
 # --- pieces ----------------------------------------------------------------------------
-def observed_encoder(
-    config: EvalConfig, *, progress: bool = False, cache_dir: Path | None = None
-) -> EncoderChoice:
+def observed_encoder(config: EvalConfig, *, progress: bool = False) -> EncoderChoice:
     """The encoder the run's method observes through; a method that trains its encoder
     (``TRAINED_ENCODER``), or an encoder trained on the frames (``--encoder byol``), is
     trained here on the run's demonstration frames, its files under
-    ``<out>/checkpoints/`` (``cache_dir``: another folder, e.g. a replay's run's)."""
+    ``<out>/checkpoints/``."""
     spec = get_method(config.method)
     return spec.prepare_encoder(
         config.method_options,
         config.encoder,
         frames=lambda choice: load_demos(config, encoder=choice.create()),
         seed=config.seed,
-        cache_dir=Path(config.out) / CHECKPOINTS_DIR if cache_dir is None else cache_dir,
+        cache_dir=Path(config.out) / CHECKPOINTS_DIR,
         progress=progress,
     )
 
@@ -77,18 +75,15 @@ def _trained_encoder(encoder: Any) -> dict[str, Any]:
     return {"encoder": describe()} if callable(describe) else {}
 
 
-def method_recipe(
-    config: EvalConfig, demos: DemoSet, *, progress: bool = False, cache_dir: Path | None = None
-) -> PolicyRecipe:
+def method_recipe(config: EvalConfig, demos: DemoSet, *, progress: bool = False) -> PolicyRecipe:
     """The run's method prepared on ``demos`` (a method that trains trains here, seeded
-    by the run's seed; one that caches its training keeps it under ``<out>/checkpoints/``,
-    or ``cache_dir``)."""
+    by the run's seed; one that caches its training keeps it under ``<out>/checkpoints/``)."""
     return PolicyRecipe(
         config.method,
         demos,
         config.method_options,
         seed=config.seed,
-        cache_dir=Path(config.out) / CHECKPOINTS_DIR if cache_dir is None else cache_dir,
+        cache_dir=Path(config.out) / CHECKPOINTS_DIR,
         progress=progress,
     )
 
