@@ -164,6 +164,7 @@ def test_vinn_byol_runs_through_the_harness_and_replays(tmp_path, monkeypatch):
     monkeypatch.setattr(byol, "fit_byol", lambda *a, **kw: pytest.fail("trained again"))
     replayed = replay_trial(run.out_dir, 0, out=tmp_path / "replay")
     assert replayed.reproduced
+    assert replayed.same_policy  # the run's encoder weights
     recorded = next(t for t in run.trials if t["index"] == 0)
     assert replayed.replayed["actions"] == recorded["actions"]
     again = evaluate(_tiny_run(tmp_path, trials=3), progress=False)
@@ -202,6 +203,11 @@ def test_encoder_byol_serves_any_method(tiny_byol_default, tmp_path, capsys):
     assert len(list((tmp_path / "checkpoints").glob("byol-*.pt"))) == 1
     replayed = replay_trial(run_json.parent, 0, out=tmp_path / "replay")
     assert replayed.reproduced
+    assert replayed.same_policy
+    # weights other than the run's (the checkpoint retrained otherwise) are told apart
+    header["encoder_id"] = "byol-0000000000000000"
+    run_json.write_text(json.dumps(header))
+    assert not replay_trial(run_json.parent, 0, out=tmp_path / "replay2").same_policy
 
 
 @pytest.fixture(scope="module")

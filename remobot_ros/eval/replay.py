@@ -222,8 +222,11 @@ def replay_trial(
         )
     recipe = method_recipe(config, demos)
     policy = recipe.build()
-    # a method that trains: the same training as the run's (its checkpoint and losses)
-    same_policy = recipe.describe() == header.get("policy", recipe.describe())
+    # a method that trains: the same training as the run's (its checkpoint and losses);
+    # an encoder trained for the run (vinn_byol, --encoder byol): the same weights
+    same_policy = recipe.describe() == header.get("policy", recipe.describe()) and (
+        encoder.id == header.get("encoder_id", encoder.id)
+    )
     env = resolve(env_factory or header["env_factory"])(config.task, variation=config.variation)
     task = get_task(config.task)
     steps: list[StepRecord] = []
