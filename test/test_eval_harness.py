@@ -192,7 +192,7 @@ def test_seed_scheme_and_overlap(tmp_path, demos):
 
 def test_config_validation():
     with pytest.raises(ConfigError, match="unknown method"):
-        EvalConfig(method="diffusion")
+        EvalConfig(method="act_transformer")
     with pytest.raises(ConfigError, match="trials"):
         EvalConfig(trials=0)
     with pytest.raises(ConfigError, match="unknown task"):

@@ -199,3 +199,27 @@ def test_registered_and_evaluated_on_the_toy_then_replayed(tmp_path, capsys):
     assert main(["eval", "replay", str(run), "--trial", "0", "--out", str(tmp_path / "r2")]) == 0
     assert json.loads((tmp_path / "r2" / "replay.json").read_text())["same_policy"] is False
     assert "trained again and its training differs" in capsys.readouterr().err
+
+
+def test_the_policy_node_trains_once_then_loads_from_its_cache(demos, tmp_path, monkeypatch):
+    """The node's policy (``make_policy``) keeps BAKU's checkpoint in its cache folder: a
+    restart acts with the same weights without training again."""
+    from remobot_ros.nodes.policy_loop import PolicyNodeConfig
+    from remobot_ros.nodes.policy_node import make_policy
+    from remobot_ros.policies import MethodOptions
+
+    options = MethodOptions(baku={**SMALL, "epochs": 4})
+    config = PolicyNodeConfig(method="baku", options=options, cache_dir=str(tmp_path))
+    dataset = demos.to_retrieval()
+    first = make_policy(dataset, config)
+    (checkpoint,) = (tmp_path / "checkpoints").glob("baku-*.npz")
+    monkeypatch.setattr(baku, "fit", lambda *a, **k: pytest.fail("trained again"))
+    again = make_policy(dataset, config)
+    features = _episode(demos, demos.episode_ids[0])
+    assert _play_policy(first, features) == _play_policy(again, features)
+    assert list((tmp_path / "checkpoints").glob("baku-*.npz")) == [checkpoint]
+
+
+def _play_policy(policy, features) -> list[int]:
+    policy.reset()
+    return [policy.act(f) for f in features]

@@ -186,15 +186,29 @@ def load_parts(
             bag_dir, encoder=encoder, progress=progress, cache_root=config.cache_dir or None
         )
     return PolicyParts(
-        encoder=encoder, dataset=dataset, policy=make_policy(dataset, config), bag_dir=bag_dir
+        encoder=encoder,
+        dataset=dataset,
+        policy=make_policy(dataset, config, progress=progress),
+        bag_dir=bag_dir,
     )
 
 
-def make_policy(dataset: Any, config: PolicyNodeConfig) -> Any:
+def make_policy(dataset: Any, config: PolicyNodeConfig, *, progress: bool = False) -> Any:
     """A fresh policy of the node's method and options over ``dataset`` (a method that
-    trains is trained here, seed 0)."""
+    trains is trained here, seed 0, or loads what it trained before on the same data and
+    options from ``<cache_dir>/checkpoints/``: BAKU or Diffusion Policy start in seconds
+    the second time)."""
+    from remobot_ros.resources import cache_dir
+
     demos = DemoSet.from_dataset(dataset)
-    return PolicyRecipe(config.method, demos, config.method_options, seed=0).build()
+    return PolicyRecipe(
+        config.method,
+        demos,
+        config.method_options,
+        seed=0,
+        cache_dir=cache_dir(config.cache_dir or None) / CHECKPOINTS_FOLDER,
+        progress=progress,
+    ).build()
 
 
 def retrieved(explanation: Any) -> tuple[int, int] | None:
