@@ -12,7 +12,13 @@ from remobot_ros.errors import ConfigError
 from remobot_ros.eval import records
 from remobot_ros.eval.config import EvalConfig
 from remobot_ros.eval.plan import TABLES, paper_plan, plan_table, run_state
-from remobot_ros.eval.sweeps import SWEEP_DEMOS, SWEEP_KL, SWEEP_VARIATIONS
+from remobot_ros.eval.sweeps import (
+    SWEEP_DEMOS,
+    SWEEP_ENCODER_VARIATIONS,
+    SWEEP_ENCODERS,
+    SWEEP_KL,
+    SWEEP_VARIATIONS,
+)
 
 TASKS = ["table_uncover", "gap_cover"]
 
@@ -26,11 +32,19 @@ def test_every_table_once_each_run_once(tmp_path):
     names = [r.run_dir for r in plan]
     assert len(names) == len(set(names))
     per_task_sweeps = (len(SWEEP_DEMOS) - 1) + (len(SWEEP_KL) - 1) + (len(SWEEP_VARIATIONS) - 1)
+    # the encoders sweep's thumbnail cells are the variations sweep's runs
+    per_task_sweeps += len(SWEEP_ENCODER_VARIATIONS) * (len(SWEEP_ENCODERS) - 1)
     assert len(plan) == len(TASKS) * (2 + per_task_sweeps)
     # the paper's-settings ReMoBot run is the main table's and every sweep's
-    shared = [r for r in plan if len(r.tables) > 1]
-    assert [(r.config.task, r.config.method) for r in shared] == [(t, "remobot") for t in TASKS]
-    assert all(r.tables == TABLES for r in shared)
+    everywhere = [r for r in plan if r.tables == TABLES]
+    assert [(r.config.task, r.config.method) for r in everywhere] == [(t, "remobot") for t in TASKS]
+    assert {r.config.variation for r in everywhere} == {"default"}
+    # the thumbnail's material and position cells are the variations sweep's runs
+    two = [r for r in plan if r.tables == ("sweep-variations", "sweep-encoders")]
+    assert sorted((r.config.task, r.config.variation) for r in two) == sorted(
+        (t, v) for t in TASKS for v in SWEEP_ENCODER_VARIATIONS[1:]
+    )
+    assert {r.config.encoder for r in plan if r.tables == ("sweep-encoders",)} == {"byol"}
     # main table first, tasks in order; sweeps run ReMoBot only
     assert [(r.config.task, r.config.method) for r in plan[:4]] == [
         ("table_uncover", "remobot"),

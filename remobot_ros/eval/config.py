@@ -29,7 +29,7 @@ from typing import Any
 
 from remobot_ros.config import flat, groups, option, settings, takes_any_name, validate
 from remobot_ros.demo_sets import DEFAULT_DEMO_SET, demo_set_option
-from remobot_ros.encoders import encoder_option
+from remobot_ros.encoders import DEFAULT_ENCODER, encoder_option
 from remobot_ros.errors import ConfigError
 from remobot_ros.policies import EncoderChoice, MethodOptions, get_method, method_option
 from remobot_ros.resources import BAGS_FOLDER
@@ -45,7 +45,7 @@ ENVIRONMENTS: dict[str, str] = {
 #: Where each built-in environment's demonstrations come from by default.
 DEFAULT_DATASETS: dict[str, str] = {"sim": "bags", "toy": "toy"}
 #: The sweeps of :mod:`remobot_ros.eval.sweeps`.
-SWEEP_KINDS: tuple[str, ...] = ("demos", "kl", "variations")
+SWEEP_KINDS: tuple[str, ...] = ("demos", "kl", "variations", "encoders")
 #: Fields that do not change results (left out of a run's fingerprint). The bags'
 #: folder is a location: the bags' digests are compared instead (runner._check_resume).
 NON_RESULT_FIELDS = frozenset({"workers", "out", "bags", "executor", "address"})
@@ -55,7 +55,7 @@ RETRIEVAL_GROUP = "remobot"
 EXECUTORS: tuple[str, ...] = ("process", "ray")
 #: Fields added to the fingerprint after runs were recorded, with the value every
 #: earlier run had (a header without the field is read with it).
-LEGACY_DEFAULTS: dict[str, Any] = {"demo_set": DEFAULT_DEMO_SET}
+LEGACY_DEFAULTS: dict[str, Any] = {"demo_set": DEFAULT_DEMO_SET, "encoder": DEFAULT_ENCODER}
 
 
 def result_config(config: dict[str, Any]) -> dict[str, Any]:
@@ -153,13 +153,16 @@ class EvalConfig:
     @property
     def run_name(self) -> str:
         """The run's folder under ``out``: ``<task>/<method>/<variation>-k..-l..-d..-s..``
-        then ``-<demo set>`` for a set other than ``scripted`` (K and L are ReMoBot's, in
-        every method's folder name: a contract with the recorded results)."""
+        then ``-<encoder>`` for an encoder other than the thumbnail and ``-<demo set>`` for
+        a set other than ``scripted`` (K and L are ReMoBot's, in every method's folder
+        name: a contract with the recorded results)."""
         retrieval = self.options[RETRIEVAL_GROUP]
         name = (
             f"{self.task}/{self.method}/"
             f"{self.variation}-k{retrieval.k}-l{retrieval.l}-d{self.demos}-s{self.seed}"
         )
+        if self.encoder != DEFAULT_ENCODER:
+            name += f"-{self.encoder}"
         return name if self.demo_set == DEFAULT_DEMO_SET else f"{name}-{self.demo_set}"
 
     def fingerprint(self) -> dict[str, Any]:

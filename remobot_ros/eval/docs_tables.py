@@ -11,8 +11,8 @@ under a results root. Blocks:
 
 * ``success``, ``stages``, ``pvalues``: the main tables of ``report.md`` (the runs with
   the chosen variation, K, L, demonstrations and seed; default: the paper's);
-* ``sweep-demos``, ``sweep-kl``, ``sweep-variations``: the sweeps' tables, from ReMoBot's
-  runs with the other settings at the paper's values;
+* ``sweep-demos``, ``sweep-kl``, ``sweep-variations``, ``sweep-encoders``: the sweeps'
+  tables, from ReMoBot's runs with the other settings at the paper's values;
 * ``versus-paper``: the main table's runs beside the paper's figures, ours · the
   paper's, with Fisher's test of the difference (:mod:`remobot_ros.eval.paper`);
 * ``claims``: the paper's ablation and efficiency claims, each reproduced or not, with
@@ -38,6 +38,7 @@ from pathlib import Path
 from typing import Any
 
 from remobot_ros.demo_sets import DEFAULT_DEMO_SET, get_demo_set
+from remobot_ros.encoders import DEFAULT_ENCODER
 from remobot_ros.errors import ConfigError
 from remobot_ros.eval.report import (
     PARTIAL_NOTE,
@@ -47,11 +48,19 @@ from remobot_ros.eval.report import (
     stage_table,
     success_table,
 )
-from remobot_ros.eval.sweeps import SWEEP_DEMOS, SWEEP_KL, SWEEP_VARIATIONS, sweep_table
+from remobot_ros.eval.sweeps import (
+    KINDS,
+    SWEEP_DEMOS,
+    SWEEP_ENCODER_VARIATIONS,
+    SWEEP_ENCODERS,
+    SWEEP_KL,
+    SWEEP_VARIATIONS,
+    sweep_table,
+)
 from remobot_ros.policies import REFERENCE_METHOD
 
 #: the paper's settings: the main table's runs and every sweep's fixed values
-MAIN = {"variation": "default", "k": 10, "l": 5, "demos": 20, "seed": 0}
+MAIN = {"variation": "default", "k": 10, "l": 5, "demos": 20, "seed": 0, "encoder": DEFAULT_ENCODER}
 _OPEN = re.compile(r"<!-- remobot:([a-z-]+(?::[a-z-]+)?) -->")
 
 
@@ -74,6 +83,16 @@ def _sweep_runs(root: Path, kind: str, settings: Mapping[str, Any]) -> list[dict
         fixed.pop("l")
         runs = collect(root, **fixed)
         return [r for r in runs if (r["config"]["k"], r["config"]["l"]) in SWEEP_KL]
+    if kind == "encoders":
+        fixed.pop("variation")
+        fixed.pop("encoder")
+        runs = collect(root, **fixed)
+        return [
+            r
+            for r in runs
+            if r["config"]["variation"] in SWEEP_ENCODER_VARIATIONS
+            and r["config"].get("encoder", DEFAULT_ENCODER) in SWEEP_ENCODERS
+        ]
     fixed.pop("variation")
     runs = collect(root, **fixed)
     return [r for r in runs if r["config"]["variation"] in SWEEP_VARIATIONS]
@@ -95,7 +114,7 @@ def block_text(name: str, root: str | Path, settings: Mapping[str, Any] | None =
             return f"*No runs yet*: `remobot eval --task all --method all{flag} --out {root}`."
         table = {"success": success_table, "stages": stage_table, "pvalues": pvalue_table}[name]
         text = table(runs)
-    elif name.startswith("sweep-") and name[6:] in ("demos", "kl", "variations"):
+    elif name.startswith("sweep-") and name[6:] in KINDS:
         kind = name[6:]
         runs = _sweep_runs(root, kind, settings)
         if not runs:
@@ -118,7 +137,7 @@ def block_text(name: str, root: str | Path, settings: Mapping[str, Any] | None =
     else:
         raise ConfigError(
             f"unknown results block {name!r}: expected success, stages, pvalues, "
-            "sweep-demos, sweep-kl, sweep-variations, versus-paper or claims"
+            "sweep-demos, sweep-kl, sweep-variations, sweep-encoders, versus-paper or claims"
         )
     if any(partial(r) for r in runs):
         text += "\n\n" + PARTIAL_NOTE

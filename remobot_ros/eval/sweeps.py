@@ -8,7 +8,10 @@ demonstrations, the data-efficiency figure:
 * ``kl``: K in {10, 5} x L in {5, 3}, in the paper's column order; bold = not
   significantly different from K=10, L=5;
 * ``variations``: default, size, material, position (demonstrations always from the
-  default setting); bold = not significantly different from default.
+  default setting); bold = not significantly different from default;
+* ``encoders``: ReMoBot on the thumbnail and on a BYOL encoder trained here on the
+  demonstrations' frames (``--encoder byol``), on the default, material and position
+  variations; bold = not significantly different from the thumbnail.
 
 Files: the runs under ``<out>/<task>/<method>/...``, the sweep's table, JSON and
 figure under ``<out>/sweeps/<kind>.{md,json,png}`` (``<kind>-<demo set>.*`` for a
@@ -22,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from remobot_ros.demo_sets import DEFAULT_DEMO_SET
+from remobot_ros.encoders import DEFAULT_ENCODER
 from remobot_ros.errors import ConfigError
 from remobot_ros.eval import records
 from remobot_ros.eval.config import RETRIEVAL_GROUP, SWEEP_KINDS, EvalConfig
@@ -40,6 +44,9 @@ from remobot_ros.tasks import TASKS, VARIATIONS
 SWEEP_DEMOS: tuple[int, ...] = (1, 5, 10, 15, 20)
 SWEEP_KL: tuple[tuple[int, int], ...] = ((10, 5), (10, 3), (5, 5), (5, 3))
 SWEEP_VARIATIONS: tuple[str, ...] = VARIATIONS
+#: the encoders sweep: the reference encoder first, on these variations
+SWEEP_ENCODERS: tuple[str, ...] = (DEFAULT_ENCODER, "byol")
+SWEEP_ENCODER_VARIATIONS: tuple[str, ...] = ("default", "material", "position")
 KINDS: tuple[str, ...] = SWEEP_KINDS
 
 
@@ -61,6 +68,12 @@ def sweep_configs(kind: str, base: EvalConfig, *, tasks: list[str]) -> list[Eval
             out += [replace(t, demos=n) for n in SWEEP_DEMOS]
         elif kind == "kl":
             out += [with_kl(t, k, size) for k, size in SWEEP_KL]
+        elif kind == "encoders":
+            out += [
+                replace(t, variation=v, encoder=e)
+                for v in SWEEP_ENCODER_VARIATIONS
+                for e in SWEEP_ENCODERS
+            ]
         else:
             out += [replace(t, variation=v) for v in SWEEP_VARIATIONS]
     return out
@@ -75,6 +88,8 @@ def _column(kind: str, config: dict[str, Any]) -> str:
         return _demos_column(config["demos"])
     if kind == "kl":
         return f"K={config['k']}, L={config['l']}"
+    if kind == "encoders":
+        return f"{str(config['variation']).capitalize()}, {config.get('encoder', DEFAULT_ENCODER)}"
     return str(config["variation"]).capitalize()
 
 
@@ -93,6 +108,8 @@ def sweep_table(kind: str, results: list[dict[str, Any]]) -> str:
     elif kind == "kl":
         columns = [f"K={k}, L={size}" for k, size in SWEEP_KL]
         reference = columns[0]
+    elif kind == "encoders":
+        return _encoders_table(by_task, unfinished)
     else:
         # the paper's row order: the changed settings, then the default
         reference = SWEEP_VARIATIONS[0].capitalize()
@@ -118,6 +135,37 @@ def sweep_table(kind: str, results: list[dict[str, Any]]) -> str:
         return markdown(["Variation", *(TASKS[t].title for t in tasks)], rows)
     rows = [[TASKS[t].title] + [grid[t].get(c, "-") for c in columns] for t in tasks]
     return markdown(["Task", *columns], rows)
+
+
+def _encoders_table(
+    by_task: dict[str, dict[str, tuple[int, int]]], unfinished: set[tuple[str, str]]
+) -> str:
+    """Rows: task and variation; columns: the encoders (bold: not significantly different
+    from the thumbnail of the same task and variation; underline: the row's best)."""
+    rows = []
+    for t in (t for t in TASKS if t in by_task):
+        for v in SWEEP_ENCODER_VARIATIONS:
+            keys = [f"{v.capitalize()}, {e}" for e in SWEEP_ENCODERS]
+            counts = [by_task[t].get(k) for k in keys]
+            if all(c is None for c in counts):
+                continue
+            best = max(rate(c) for c in counts if c is not None)
+            row = [TASKS[t].title, v.capitalize()]
+            for i, (key, count) in enumerate(zip(keys, counts, strict=True)):
+                if count is None:
+                    row.append("-")
+                    continue
+                bold = i == 0 or similar_to(count, counts[0])
+                row.append(
+                    cell(
+                        count,
+                        bold=bold,
+                        underline=rate(count) == best,
+                        incomplete=(t, key) in unfinished,
+                    )
+                )
+            rows.append(row)
+    return markdown(["Task", "Variation", *SWEEP_ENCODERS], rows)
 
 
 def write_sweep_report(
@@ -169,9 +217,10 @@ def run_sweep(
         if config.task not in demos_cache:  # load the most demonstrations a sweep needs once
             most = max(SWEEP_DEMOS) if kind == "demos" else config.demos
             demos_cache[config.task] = load_demos(replace(config, demos=most))
-        run = evaluate(
-            config, env_factory=env_factory, demos=demos_cache[config.task], progress=progress
-        )
+        # a cell on another encoder (the encoders sweep) encodes its own demonstrations
+        # (a trained encoder is trained first, where the run is prepared)
+        demos = demos_cache[config.task] if config.encoder == base.encoder else None
+        run = evaluate(config, env_factory=env_factory, demos=demos, progress=progress)
         results.append(records.read_json(run.out_dir / "result.json"))
     write_sweep_report(kind, results, base.out, demo_set=base.demo_set)
     return results
