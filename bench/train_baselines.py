@@ -37,7 +37,7 @@ LIMIT_S = 15 * 60
 def training_methods(text: str | None) -> list[str]:
     """The methods asked for (default: every registered one that trains), BC first."""
     names = parse_methods(text) if text else list(method_names())
-    chosen = [n for n in names if get_method(n).trains]
+    chosen = [n for n in names if get_method(n).trains or get_method(n).fit_encoder is not None]
     return [BASELINE, *[n for n in chosen if n != BASELINE]]
 
 
