@@ -65,3 +65,14 @@ def test_main_table_and_block_keep_the_encoders_apart(tmp_path):
     out = fill(page, tmp_path)
     assert "| Gap Cover | **<ins>40/40</ins>** | 30/40 |" in out  # the thumbnail's run only
     assert "| Gap Cover | Default | **<ins>40/40</ins>** | 12/40 |" in out
+
+
+def test_report_shows_the_thumbnail_beside_other_encoders_runs(tmp_path, capsys):
+    from remobot_ros.cli import main
+
+    for i, r in enumerate([_run("gap_cover", 40), _run("gap_cover", 12, encoder="byol")]):
+        records.write_json_atomic(tmp_path / f"r{i}" / "result.json", r)
+    assert main(["eval", "report", str(tmp_path), "--no-plot", "--demos", "20"]) == 0
+    assert "| Gap Cover | **<ins>40/40</ins>** |" in capsys.readouterr().out
+    assert main(["eval", "report", str(tmp_path), "--no-plot", "--encoder", "byol"]) == 0
+    assert "| Gap Cover | **<ins>12/40</ins>** |" in capsys.readouterr().out

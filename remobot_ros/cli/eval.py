@@ -276,7 +276,16 @@ def _report(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
-    if not any(v for k, v in filters.items() if k != "demo_set") and _several_per_cell(results):
+    if filters["encoder"] is None and _several_per_cell(results):
+        # runs on another encoder (the encoders sweep) beside the thumbnail's: the tables
+        # are the thumbnail's unless --encoder says otherwise
+        from remobot_ros.encoders import DEFAULT_ENCODER
+
+        filters["encoder"] = DEFAULT_ENCODER
+        results = collect(args.root, **filters) or results
+    if not any(
+        v for k, v in filters.items() if k not in ("demo_set", "encoder")
+    ) and _several_per_cell(results):
         from remobot_ros.eval.docs_tables import MAIN
 
         results = collect(args.root, **MAIN, demo_set=filters["demo_set"])
