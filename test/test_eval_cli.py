@@ -106,4 +106,4 @@ def test_report_over_sweeps_shows_the_papers_settings(tmp_path, capsys):
 def test_bad_flags_give_a_clear_error(tmp_path, capsys):
     assert main(["eval", "--task", "fold", "--env", "toy", "--out", str(tmp_path)]) == 2
     assert "unknown task 'fold'" in capsys.readouterr().err
-    assert main(["eval", "--method", "act_transformer", "--env", "toy", "--out", str(tmp_path)]) == 2
+    assert main(["eval", "--method", "act_chunker", "--env", "toy", "--out", str(tmp_path)]) == 2
