@@ -113,7 +113,9 @@ def test_param_describe_shows_description_type_range_and_read_only(nodes):
     assert "Min value: 1" in k
     assert "formerly k" in k  # ReMoBot's K was the parameter k before the options were nested
     assert "Read only" not in k  # K can be set while running
-    assert "one of: remobot, dtw, no_traj, no_action, state_only, vinn, gsr, baku, bc" in method
+    from remobot_ros.policies import method_names
+
+    assert f"one of: {', '.join(method_names())}" in method
     assert "Type: double" in settle
     assert "Min value: 0.0" in settle
     assert "Type: string" in dataset
