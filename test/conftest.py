@@ -52,3 +52,15 @@ def ros2_env(ros2_workspace, _loopback_only_and_offline):
     from ros2_support import sourced_env
 
     return sourced_env(ros2_workspace / "install" / "setup.bash")
+
+
+@pytest.fixture(scope="module")
+def one_torch_thread():
+    """torch on one thread for the module's tests (the learned baselines train in them;
+    two threads on a busy two-core machine wait on each other), restored after."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)

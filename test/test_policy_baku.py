@@ -19,14 +19,7 @@ from remobot_ros.policies.baku import BakuOptions, chunk_windows
 SMALL = {"width": 32, "layers": 1, "heads": 2, "epochs": 40, "lr": 3e-3, "dropout": 0.0}
 
 
-@pytest.fixture(scope="module", autouse=True)
-def one_thread():
-    import torch
-
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.fixture(scope="module")

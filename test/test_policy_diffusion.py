@@ -9,7 +9,6 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-import torch
 
 from remobot_ros.cli import main
 from remobot_ros.encoders import get_encoder
@@ -21,7 +20,7 @@ from remobot_ros.policies import MethodOptions, get_method
 from remobot_ros.policies import diffusion as dp
 from remobot_ros.policies.diffusion import DiffusionOptions, make, train, windows
 
-torch.set_num_threads(1)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 #: small enough to train in seconds on the toy's few rows
 SMALL = DiffusionOptions(

@@ -26,14 +26,7 @@ TINY = {"width": 16, "height": 12, "channels": 4, "dim": 8, "epochs": 8, "batch_
 TASK = "table_uncover"
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    import torch
-
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.fixture(scope="module")
