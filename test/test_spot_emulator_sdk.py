@@ -158,6 +158,31 @@ def test_the_executors_primitives_move_the_world_as_the_simulator_does(emulator)
         reference.close()
 
 
+def test_feedback_answers_while_the_world_holds_the_robot(emulator, client):
+    """A feedback call reads the command records only, so it answers while the world
+    thread holds the robot's lock (physics and renders do: near the cloth on a loaded
+    machine long enough that the executor's 5 s feedback call timed out mid-motion)."""
+    from bosdyn.api import robot_command_pb2
+
+    robot = emulator.robot
+    robot.reset(0)
+    ex = _executor(emulator)
+    try:
+        assert ex.execute(Primitive.BODY_BACKWARD).ok  # powered on and standing
+    finally:
+        ex.close()
+    stand = RobotCommandBuilder.synchro_stand_command()
+    status, command_id = robot.command(robot_command_pb2.RobotCommandRequest(command=stand))
+    assert status == "STATUS_OK", status
+    commands = client.ensure_client(RobotCommandClient.default_service_name)
+    with robot.lock:  # the world, busy for as long as this block runs
+        answer = commands.robot_command_feedback(command_id, timeout=3)
+        mobility = answer.feedback.synchronized_feedback.mobility_command_feedback
+        assert mobility.HasField("stand_feedback")
+        with pytest.raises(exceptions.InvalidRequestError, match="unknown robot command id"):
+            commands.robot_command_feedback(command_id + 1000, timeout=3)
+
+
 def test_commands_are_refused_as_a_robot_refuses_them(emulator, client):
     from bosdyn.client.lease import LeaseClient, LeaseKeepAlive
 

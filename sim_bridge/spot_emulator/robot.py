@@ -88,6 +88,10 @@ class EmulatedSpot:
         self._power_ready_at = 0.0
         self._power_records: dict[int, int] = {}  # power command id -> PowerCommandStatus
         self._records: dict[int, cmd.Record] = {}
+        #: guards what feedback reads (the records) apart from the world: a feedback call
+        #: never waits for physics or a render, which on a loaded machine hold :attr:`lock`
+        #: long enough for an SDK call to time out
+        self._records_lock = threading.Lock()
         self._active: dict[str, int] = {}  # part -> command id
         self._jobs: collections.deque[motions.Job] = collections.deque()
         self._job: motions.Job | None = None
@@ -275,7 +279,8 @@ class EmulatedSpot:
                 if parsed.end_ns <= self.clock.now_ns():
                     return "STATUS_EXPIRED", 0
             record = cmd.initial_record(self._new_id(), parsed)
-            self._records[record.command_id] = record
+            with self._records_lock:
+                self._records[record.command_id] = record
             self._start(record)
             self._wake.notify_all()
             return "STATUS_OK", record.command_id
@@ -285,7 +290,7 @@ class EmulatedSpot:
 
     def feedback(self, command_id: int, response: Any) -> bool:
         """Fill a ``RobotCommandFeedbackResponse``; False if the id is unknown."""
-        with self.lock:
+        with self._records_lock:
             record = self._records.get(command_id)
             if record is None:
                 return False
@@ -331,7 +336,8 @@ class EmulatedSpot:
         if isinstance(planned, motions.Job):
             self._queue(planned)
             return
-        cmd.finish(record, ok=planned.ok, note=planned.note, holding=planned.holding)
+        with self._records_lock:
+            cmd.finish(record, ok=planned.ok, note=planned.note, holding=planned.holding)
         if planned.outcome is not None:
             self._count_motion(planned.outcome, planned.primitive)
 
@@ -343,21 +349,25 @@ class EmulatedSpot:
         """End ``record``'s command with feedback ``status``; its motion stops where it is."""
         if record.status != self._bc.RobotCommandFeedbackStatus.STATUS_PROCESSING:
             return
-        record.status, record.note = status, note or record.note
-        for job in [self._job, *self._jobs]:
-            if job is not None and job.record is record and not job.done:
-                self._stop_job(job)
+        jobs = [j for j in (self._job, *self._jobs) if j is not None and j.record is record]
+        moving = [j for j in jobs if not j.done and j.move is not None and j.move.done > 0]
+        outcomes = [(self._stop_job(j), j.primitive) for j in moving]
+        for job in jobs:
+            job.done = True  # one that never started moved nothing
+        with self._records_lock:  # the new status and where the motion stopped, together
+            record.status, record.note = status, note or record.note
+            if moving:
+                cmd.cut_short(record)
+        for outcome, primitive in outcomes:
+            self._count_motion(outcome, primitive, stopped=True)
         self._jobs = collections.deque(j for j in self._jobs if not j.done)
 
-    def _stop_job(self, job: motions.Job) -> None:
-        job.done = True
-        if job.move is None or job.move.done == 0:
-            return  # it never started: nothing moved
+    def _stop_job(self, job: motions.Job) -> Outcome:
+        """Stop ``job``'s motion where it is and let the world settle."""
         outcome = job.move.stop()
         self.env.sim.settle()
         self.world_version += 1
-        cmd.cut_short(job.record)
-        self._count_motion(outcome, job.primitive, stopped=True)
+        return outcome
 
     def _cancel_all(self, *, overridden: bool, note: str) -> None:
         status = self._bc.RobotCommandFeedbackStatus.STATUS_COMMAND_OVERRIDDEN
@@ -420,7 +430,8 @@ class EmulatedSpot:
         job.done = True
         record = job.record
         if move is None:  # stand, or a body goal blocked at once
-            cmd.finish(record, ok=True, blocked=job.blocked)
+            with self._records_lock:
+                cmd.finish(record, ok=True, blocked=job.blocked)
             if job.blocked:
                 self._count_motion(
                     Outcome(noop=True, reason="body blocked by an obstacle"), job.primitive
@@ -431,7 +442,8 @@ class EmulatedSpot:
         self.world_version += 1
         if job.blocked:
             outcome = Outcome(noop=True, reason="body blocked by an obstacle: stopped short")
-        cmd.finish(record, ok=True, holding=self.env.sim.holding, blocked=job.blocked)
+        with self._records_lock:
+            cmd.finish(record, ok=True, holding=self.env.sim.holding, blocked=job.blocked)
         self._count_motion(outcome, job.primitive)
         return 0.0
 
