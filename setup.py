@@ -50,6 +50,7 @@ EXTRAS = {
     "ray": ["ray==2.58.0"],
     "dev": [
         "pytest>=8",
+        "pytest-xdist>=3.5",  # scripts/test.sh runs the suite on every core
         "hypothesis>=6",
         "ruff>=0.6",
         "mypy>=1.10",

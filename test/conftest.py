@@ -8,7 +8,7 @@ import signal
 import pytest
 from skip_gate import SkipGate
 
-from remobot_ros.middleware.loopback import loopback_env
+from remobot_ros.middleware.loopback import loopback_env, run_domain_id
 from remobot_ros.resources import CACHE_ENV_VAR
 
 
@@ -17,9 +17,19 @@ def pytest_configure(config: pytest.Config) -> None:
     config.pluginmanager.register(SkipGate(), "remobot_skip_gate")
 
 
+def _worker_domain_id() -> int | None:
+    """The domain of a pytest-xdist worker (``gw0``, ``gw1``, ...): consecutive from its
+    controller's pid, so the workers of one run never share a domain (their nodes would
+    see each other's); None outside xdist (the process's own, ``run_domain_id``)."""
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "")
+    if worker.startswith("gw") and worker[2:].isdigit():
+        return run_domain_id(seed=os.getppid() + int(worker[2:]))
+    return None
+
+
 @pytest.fixture(autouse=True, scope="session")
 def _loopback_only_and_offline(tmp_path_factory):
-    """Pin Cyclone DDS to ``lo`` (multicast off, peer 127.0.0.1, a per-run domain) for this
+    """Pin Cyclone DDS to ``lo`` (multicast off, peer 127.0.0.1, a per-worker domain) for this
     process and every child it starts, keep Hugging Face offline, and give the run its
     own cache folder (dataset caches; never the user's ~/.cache)."""
     saved = dict(os.environ)
@@ -28,7 +38,7 @@ def _loopback_only_and_offline(tmp_path_factory):
         # would every node it starts (Python keeps an ignored SIGINT ignored): the tests
         # stop their nodes with Ctrl-C, as a user does
         signal.signal(signal.SIGINT, signal.default_int_handler)
-    os.environ.update(loopback_env())
+    os.environ.update(loopback_env(domain_id=_worker_domain_id()))
     os.environ["HF_HUB_OFFLINE"] = "1"
     os.environ[CACHE_ENV_VAR] = str(tmp_path_factory.mktemp("remobot_cache"))
     os.environ.setdefault("MPLBACKEND", "Agg")

@@ -88,9 +88,16 @@ def test_stub_rclpy_without_c_extension_counts_as_absent(tmp_path, monkeypatch, 
     (pkg / "impl").mkdir()
     (pkg / "impl" / "__init__.py").write_text("")
     monkeypatch.syspath_prepend(str(tmp_path))
-    monkeypatch.delitem(sys.modules, "rclpy", raising=False)
-    assert not rclpy_importable()
-    assert choose_backend() == "dds"
+    real = {name: mod for name, mod in sys.modules.items() if name.split(".")[0] == "rclpy"}
+    for name in real:
+        del sys.modules[name]
+    try:
+        assert not rclpy_importable()
+        assert choose_backend() == "dds"
+    finally:  # the stub's rclpy.impl would shadow the real one for the later tests
+        for name in [n for n in sys.modules if n.split(".")[0] == "rclpy"]:
+            del sys.modules[name]
+        sys.modules.update(real)
 
 
 def test_forcing_rclpy_when_absent_says_what_to_do(monkeypatch):

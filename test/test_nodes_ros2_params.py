@@ -168,9 +168,10 @@ def test_a_recorder_parameter_set_while_running_takes_effect(nodes):
     assert pub.returncode == 0, pub.stderr
     log = nodes["logs"]["recorder"]
     deadline = time.monotonic() + 20
-    while "recording" not in log.read_text() and time.monotonic() < deadline:
+    want = f"recording {new}/table_uncover_teleop_000"  # ("recording" alone: "recordings/")
+    while want not in log.read_text() and time.monotonic() < deadline:
         time.sleep(0.2)
-    assert f"recording {new}/table_uncover_teleop_000" in log.read_text()
+    assert want in log.read_text()
     assert (new / "table_uncover_teleop_000.partial").is_dir()
 
 
