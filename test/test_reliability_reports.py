@@ -53,8 +53,10 @@ def _png(path) -> tuple[int, int]:
 
 
 def test_the_bars_draw_for_every_success_count(tmp_path):
-    """One figure per n with a bar for every s in 0..n (every count of the property)."""
-    for n in range(1, 41):
+    """A figure per n with a bar for every s in 0..n: the smallest runs, the 10 trials of
+    the report that broke, 40 and its neighbour (every count's error bar is checked
+    without drawing above; drawing all 40 figures took 40 s of the suite)."""
+    for n in (1, 2, 3, 10, 20, 39, 40):
         counts = {"table_uncover": {f"s{s}": (s, n) for s in range(n + 1)}}
         width, height = _png(plot_success(counts, tmp_path / f"bars_{n}.png"))
         assert width > 100
