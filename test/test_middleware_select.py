@@ -7,6 +7,7 @@ import importlib.metadata
 import subprocess
 import sys
 import textwrap
+import threading
 
 import pytest
 
@@ -163,12 +164,15 @@ def test_importing_the_package_imports_no_backend():
 @pytest.mark.parametrize("backend", ["inproc", "dds"])
 def test_ros_arguments_outside_rclpy_apply_their_parameters_and_keep_the_rest(backend):
     """``--ros-args`` (what ``ros2 launch`` adds) reach every backend: dds and inproc take
-    ``-p`` (as rcl does) and keep what they cannot apply (``-r``) for the node to report."""
-    args = ["--ros-args", "-p", "max_steps:=40", "-r", "__ns:=/robot1", "--"]
+    ``-p`` and ``-r`` (as rcl does) and keep what they cannot apply (``--log-level``) for
+    the node to report."""
+    args = ["--ros-args", "-p", "max_steps:=40", "-r", "__ns:=/robot1", "--log-level",
+            "debug", "--"]  # fmt: skip
     ctx = open_backend(backend, node_name="args_probe", ros_args=args)
     try:
         assert ctx.ros_parameters == {"max_steps": 40}
-        assert ctx.ignored_ros_args == ["-r", "__ns:=/robot1"]
+        assert ctx.namespace == "/robot1"
+        assert ctx.ignored_ros_args == ["--log-level", "debug"]
     finally:
         ctx.shutdown()
     quiet = open_backend(backend, node_name="args_probe_quiet", ros_args=["--ros-args", "--"])
@@ -179,22 +183,27 @@ def test_ros_arguments_outside_rclpy_apply_their_parameters_and_keep_the_rest(ba
 
 
 def test_a_node_names_the_ros_arguments_it_cannot_apply():
-    """A node on inproc started with ``-r`` (which only rcl applies) says so at start,
-    naming the argument, and keeps running."""
+    """A node on inproc started with ``--log-level`` (which only rcl applies; ``-p`` and
+    ``-r`` it applies) says so at start, naming the argument, and keeps running."""
     proc = subprocess.Popen(
         [
             *(sys.executable, "-m", "remobot_ros.nodes.recorder", "--middleware", "inproc"),
             *("--ros-args", "-p", "task:=gap_cover", "-r", "__ns:=/robot1"),
+            *("--log-level", "debug"),
         ],
         stderr=subprocess.PIPE,
         text=True,
     )
+    watchdog = threading.Timer(60.0, proc.kill)  # no warning: the read below ends anyway
+    watchdog.start()
     try:
         line = proc.stderr.readline()
         while line and "ROS arguments" not in line:
             line = proc.stderr.readline()
-        assert "not applied on the inproc backend: -r __ns:=/robot1" in line
+        assert "not applied on the inproc backend: --log-level debug" in line
+        assert "__ns" not in line  # applied
         assert proc.poll() is None, "the node stopped after the warning"
     finally:
+        watchdog.cancel()
         proc.terminate()
         proc.wait(timeout=10)

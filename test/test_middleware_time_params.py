@@ -27,7 +27,8 @@ def test_parameters_from_flags_and_files_later_wins(tmp_path):
             "-r", "a:=b", "--", "--not-ros", "--ros-args", "--param", "bags:=''"]  # fmt: skip
     got = parse_ros_args(args, node_name="policy_node")
     assert got.parameters == {"k": 6, "use_sim_time": True, "method": "dtw", "bags": ""}
-    assert got.ignored == ["-r", "a:=b"]
+    assert got.ignored == []  # -r is a remapping rule (test_middleware_remap.py)
+    assert [(r.source, r.target) for r in got.rules] == [("a", "b")]
     ns = parse_ros_args(["--ros-args", "--params-file", str(params)], node_name="x")
     assert ns.parameters == {"k": 4, "use_sim_time": True}  # the wildcard only
     with pytest.raises(ConfigError, match=r"-p 'k=3': expected NAME:=VALUE"):

@@ -29,7 +29,7 @@ from remobot_ros import config as config_mod
 from remobot_ros import topics
 from remobot_ros.errors import ConfigError, MiddlewareError
 from remobot_ros.middleware.names import is_valid_token, normalize_namespace, resolve_topic
-from remobot_ros.middleware.ros_args import parse_ros_args
+from remobot_ros.middleware.ros_args import RemapRule, parse_ros_args
 from remobot_ros.qos import CLOCK_QOS, DEFAULT_QOS, QoS
 from remobot_ros.quoting import quote
 
@@ -226,15 +226,60 @@ class Context(abc.ABC):
         self.node_name = node_name
         self.namespace = normalize_namespace(namespace)
         parsed = parse_ros_args(ros_args, node_name=node_name, namespace=self.namespace)
+        rules = [r for r in parsed.rules if r.applies_to(node_name)]
+        self._rename(rules)
+        if (self.node_name, self.namespace) != (node_name, normalize_namespace(namespace)):
+            # a parameter file's entries are the renamed node's, as rcl reads them
+            parsed = parse_ros_args(ros_args, node_name=self.node_name, namespace=self.namespace)
         #: the parameters the ROS arguments give this node (``-p``, ``--params-file``)
         self.ros_parameters = parsed.parameters
+        #: the topic remappings (absolute FROM -> absolute TO), the first match wins
+        self.topic_remaps = self._topic_remaps(rules)
         self.ignored_ros_args = parsed.ignored
         self._clock_ns: int = 0  # the newest /clock (use_sim_time)
 
+    def _rename(self, rules: Sequence[RemapRule]) -> None:
+        """``__node:=`` / ``__name:=`` and ``__ns:=`` (the first of each wins, as in rcl)."""
+        name = next((r for r in rules if r.source in ("__node", "__name")), None)
+        if name is not None:
+            if not is_valid_token(name.target):
+                raise ConfigError(
+                    f"ROS argument -r {name.source}:={name.target}: node name "
+                    f"{name.target!r} is invalid: expected letters, digits and '_'"
+                )
+            self.node_name = name.target
+        ns = next((r for r in rules if r.source == "__ns"), None)
+        if ns is not None:
+            if not ns.target.startswith("/"):
+                raise ConfigError(
+                    f"ROS argument -r __ns:={ns.target}: expected an absolute namespace "
+                    f"('/{ns.target}')"
+                )
+            try:
+                self.namespace = normalize_namespace(ns.target)
+            except MiddlewareError as exc:
+                raise ConfigError(f"ROS argument -r __ns:={ns.target}: {exc}") from None
+
+    def _topic_remaps(self, rules: Sequence[RemapRule]) -> list[tuple[str, str]]:
+        remaps = []
+        for rule in rules:
+            if rule.source.startswith("__"):
+                continue
+            try:
+                remaps.append((self._expand(rule.source), self._expand(rule.target)))
+            except MiddlewareError as exc:
+                raise ConfigError(f"ROS argument -r {rule.source}:={rule.target}: {exc}") from None
+        return remaps
+
     # -- names and time -------------------------------------------------------------
-    def resolve(self, topic: str) -> str:
-        """The absolute topic name (``remobot/command`` in ``/ns`` -> ``/ns/remobot/command``)."""
+    def _expand(self, topic: str) -> str:
         return resolve_topic(topic, namespace=self.namespace, node_name=self.node_name)
+
+    def resolve(self, topic: str) -> str:
+        """The absolute topic name (``remobot/command`` in ``/ns`` -> ``/ns/remobot/command``),
+        then the first ``-r`` remapping whose FROM (expanded the same way) is that name."""
+        name = self._expand(topic)
+        return next((to for source, to in self.topic_remaps if source == name), name)
 
     @property
     def use_sim_time(self) -> bool:

@@ -192,8 +192,8 @@ class DdsContext(Context):
         self._state_lock = threading.Lock()
         self._ok = True
         self._spinning = False
-        self._logger = logging.getLogger(f"remobot.{node_name}")
-        self._graph_key = self._graph.add_node(namespace=self.namespace, name=node_name)
+        self._logger = logging.getLogger(f"remobot.{self.node_name}")
+        self._graph_key = self._graph.add_node(namespace=self.namespace, name=self.node_name)
         self._start_time_source()
 
     @property

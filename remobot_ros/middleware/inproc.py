@@ -146,7 +146,7 @@ class InprocContext(Context):
         self._pubs: list[_Publisher] = []
         self._timers = TimerSet()
         self._ok = True
-        self._logger = logging.getLogger(f"remobot.{node_name}")
+        self._logger = logging.getLogger(f"remobot.{self.node_name}")
         self._start_time_source()
 
     @property

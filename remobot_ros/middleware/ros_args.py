@@ -6,8 +6,11 @@ parsed as YAML, as rcl does) and ``--params-file FILE`` (a ROS 2 parameter file:
 entries under ``/**``, ``NODE`` or ``/NS/NODE``, each with ``ros__parameters``). Later
 arguments win, so ``ros2 launch`` (which passes a parameter file per ``parameters``
 entry) and ``ros2 run ... --ros-args -p use_sim_time:=true`` mean on dds and inproc what
-they mean on rclpy. Other ROS arguments (remapping, log levels, enclaves) are returned in
-``ignored`` for the caller to report.
+they mean on rclpy. ``-r FROM:=TO`` / ``--remap FROM:=TO`` (or ``NODE:FROM:=TO``, for the
+node ``NODE`` only) are the remapping rules, in order: ``__node:=NAME`` (``__name``) and
+``__ns:=/NS`` rename the node, the others map a topic name to another, as rcl does (see
+:class:`Remapping`). Other ROS arguments (log levels, enclaves) are returned in ``ignored``
+for the caller to report.
 """
 
 from __future__ import annotations
@@ -22,13 +25,37 @@ import yaml
 from remobot_ros.errors import ConfigError
 
 
+@dataclass(frozen=True)
+class RemapRule:
+    """One ``-r [NODE:]FROM:=TO``; ``node`` "" applies to every node of the process."""
+
+    node: str
+    source: str
+    target: str
+
+    def applies_to(self, node_name: str) -> bool:
+        return not self.node or self.node == node_name
+
+
 @dataclass
 class RosArguments:
-    """What :func:`parse_ros_args` found: ``parameters`` name -> value, and the arguments
-    it does not apply (``-r a:=b`` ...), in order."""
+    """What :func:`parse_ros_args` found: ``parameters`` name -> value, the remapping
+    ``rules`` in order, and the arguments it does not apply (``--log-level`` ...)."""
 
     parameters: dict[str, Any] = field(default_factory=dict)
+    rules: list[RemapRule] = field(default_factory=list)
     ignored: list[str] = field(default_factory=list)
+
+
+def _remap_rule(token: str, value: str) -> RemapRule:
+    match, sep, target = value.partition(":=")
+    node, _, source = match.rpartition(":") if ":" in match else ("", "", match)
+    if not sep or not source or not target:
+        raise ConfigError(
+            f"ROS argument {token} {value!r}: expected FROM:=TO (or NODE:FROM:=TO), "
+            "e.g. -r camera/image:=/spot/camera/image or -r __node:=policy2"
+        )
+    return RemapRule(node=node, source=source, target=target)
 
 
 def _node_keys(node_name: str, namespace: str) -> tuple[str, ...]:
@@ -98,6 +125,11 @@ def parse_ros_args(
             continue
         if token == "--":
             inside = False
+        elif token in ("-r", "--remap"):
+            if i >= len(tokens):
+                raise ConfigError(f"ROS argument {token} needs a value")
+            out.rules.append(_remap_rule(token, tokens[i]))
+            i += 1
         elif token in ("-p", "--param", "--params-file"):
             if i >= len(tokens):
                 raise ConfigError(f"ROS argument {token} needs a value")

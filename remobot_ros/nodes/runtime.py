@@ -147,7 +147,7 @@ def run_node(
                 if ctx.ignored_ros_args:  # dds, inproc: no rcl to apply them
                     ctx.logger.warning(
                         f"ROS arguments not applied on the {ctx.backend} backend: "
-                        f"{' '.join(ctx.ignored_ros_args)} (only -p and --params-file are)"
+                        f"{' '.join(ctx.ignored_ros_args)} (only -p, --params-file and -r are)"
                     )
                 config = ctx.load_config(config_cls, cli=args)
                 node = make_node(ctx, config)
