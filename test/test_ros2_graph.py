@@ -300,3 +300,26 @@ def test_every_node_of_an_episode_is_in_the_graph_with_its_topics(tmp_path):
         stop(list(procs.values()))
     text = "".join(log.read_text(errors="replace") for log in logs.values())
     assert "Traceback" not in text, text[-3000:]
+
+
+def test_a_dds_node_started_with_remapping_is_where_the_rules_put_it(tmp_path):
+    """`--ros-args -r` on the dds backend, seen with `ros2 node`: the recorder renamed and
+    moved (``__node``, ``__ns``), its control topic remapped, its parameter services
+    under the new name."""
+    log = tmp_path / "recorder.log"
+    rules = ("__node:=recorder_b", "__ns:=/robot2", "remobot/recorder:=/control/recorder_b")
+    ros_args = [t for r in rules for t in ("-r", r)]
+    argv = ["-m", "remobot_ros.nodes.recorder", "--middleware", "dds", "--out-dir",
+            str(tmp_path / "bags"), "--ros-args", *ros_args]  # fmt: skip
+    proc = start(argv, log)
+    try:
+        wait_for_line(log, "recorder ready", timeout_s=60, proc=proc)
+        wait_for(lambda: "/robot2/recorder_b" in node_list(), timeout_s=30, what="the node")
+        assert "/recorder" not in node_list()
+        info = node_info("/robot2/recorder_b")
+        assert "/control/recorder_b: std_msgs/msg/String" in info["Subscribers"]
+        services = info["Service Servers"]
+        assert "/robot2/recorder_b/get_parameters: rcl_interfaces/srv/GetParameters" in services
+        assert "not applied" not in log.read_text()  # every rule applied: no warning
+    finally:
+        assert stop([proc]) == [0]
