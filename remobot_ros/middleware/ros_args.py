@@ -9,7 +9,7 @@ entry) and ``ros2 run ... --ros-args -p use_sim_time:=true`` mean on dds and inp
 they mean on rclpy. ``-r FROM:=TO`` / ``--remap FROM:=TO`` (or ``NODE:FROM:=TO``, for the
 node ``NODE`` only) are the remapping rules, in order: ``__node:=NAME`` (``__name``) and
 ``__ns:=/NS`` rename the node, the others map a topic name to another, as rcl does (see
-:class:`Remapping`). Other ROS arguments (log levels, enclaves) are returned in ``ignored``
+:class:`RemapRule`). Other ROS arguments (log levels, enclaves) are returned in ``ignored``
 for the caller to report.
 """
 
