@@ -37,8 +37,9 @@ def _compare(run_path: str, args: argparse.Namespace) -> dict:
     fields = {
         k: v for k, v in result_config(header["config"]).items() if k not in NON_RESULT_FIELDS
     }
-    if args.trials is not None:
-        fields["trials"] = args.trials
+    # every recorded trial: run.json keeps the count the run was first made with (a run
+    # grown from 20 to 40 trials says 20 there)
+    fields["trials"] = args.trials if args.trials is not None else max(recorded, default=-1) + 1
     config = EvalConfig(
         **fields,
         bags=header.get("session", {}).get("bags", "bags"),
