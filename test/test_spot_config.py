@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import os
 
 import pytest
@@ -110,7 +111,7 @@ def test_importing_the_executor_imports_no_sdk_and_nothing_heavy():
     assert out.stdout.strip() == ""
 
 
-def test_the_step_sizes_are_the_steps_group_also_by_their_former_names(caplog):
+def test_the_step_sizes_are_the_steps_group_also_by_their_former_names(caplog, monkeypatch):
     """``--steps.body-translation-m`` / ``-p steps.body_translation_m`` set the group; the
     former flat flag (the emulator rehearsal's ``--body-translation-m 3``) is still taken,
     and a former parameter name too, with a warning that names the new one."""
@@ -125,6 +126,9 @@ def test_the_step_sizes_are_the_steps_group_also_by_their_former_names(caplog):
         assert config.steps == StepSizes(body_translation_m=3.0)
     args = ["--ros-args", "-p", "body_yaw_deg:=5.0", "-p", "steps.arm_translation_m:=0.02"]
     ctx = open_backend("inproc", node_name="spot_executor", bus=Bus(), ros_args=args)
+    for name in ("remobot", "remobot.spot_executor"):  # another test file's logging set-up
+        monkeypatch.setattr(logging.getLogger(name), "disabled", False)  # (seen once under
+        monkeypatch.setattr(logging.getLogger(name), "propagate", True)  # xdist) drops it
     with caplog.at_level("WARNING"):
         config = ctx.load_config(SpotConfig)
     assert config.steps == StepSizes(body_yaw_deg=5.0, arm_translation_m=0.02)
