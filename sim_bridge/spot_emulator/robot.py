@@ -336,10 +336,14 @@ class EmulatedSpot:
         if isinstance(planned, motions.Job):
             self._queue(planned)
             return
-        with self._records_lock:
-            cmd.finish(record, ok=planned.ok, note=planned.note, holding=planned.holding)
+        self._finish(record, ok=planned.ok, note=planned.note, holding=planned.holding)
         if planned.outcome is not None:
             self._count_motion(planned.outcome, planned.primitive)
+
+    def _finish(self, record: cmd.Record, **outcome: Any) -> None:
+        """:func:`commands.finish` under the records' lock (what feedback reads)."""
+        with self._records_lock:
+            cmd.finish(record, **outcome)
 
     def _queue(self, job: motions.Job) -> None:
         self._jobs.append(job)
@@ -430,8 +434,7 @@ class EmulatedSpot:
         job.done = True
         record = job.record
         if move is None:  # stand, or a body goal blocked at once
-            with self._records_lock:
-                cmd.finish(record, ok=True, blocked=job.blocked)
+            self._finish(record, ok=True, blocked=job.blocked)
             if job.blocked:
                 self._count_motion(
                     Outcome(noop=True, reason="body blocked by an obstacle"), job.primitive
@@ -442,8 +445,7 @@ class EmulatedSpot:
         self.world_version += 1
         if job.blocked:
             outcome = Outcome(noop=True, reason="body blocked by an obstacle: stopped short")
-        with self._records_lock:
-            cmd.finish(record, ok=True, holding=self.env.sim.holding, blocked=job.blocked)
+        self._finish(record, ok=True, holding=self.env.sim.holding, blocked=job.blocked)
         self._count_motion(outcome, job.primitive)
         return 0.0
 
