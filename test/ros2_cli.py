@@ -13,6 +13,7 @@ import re
 import signal
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -33,23 +34,47 @@ def ros2(*args: str, timeout_s: float = 60.0) -> subprocess.CompletedProcess[str
     return proc
 
 
-def ros2_until_interrupted(*args: str, seconds: float) -> tuple[str, str]:
-    """Run a tool that runs until Ctrl-C (``ros2 topic hz``) for ``seconds``; (stdout, stderr)."""
+def ros2_until_interrupted(
+    *args: str, until: str, timeout_s: float = 30.0, after_s: float = 1.0
+) -> tuple[str, str]:
+    """Run a tool that runs until Ctrl-C (``ros2 topic hz``) until its stdout shows
+    ``until`` (then ``after_s`` more) or ``timeout_s`` passed; (stdout, stderr).
+
+    Waiting for the line, not a fixed time: on a loaded machine the tool's start-up and
+    discovery alone can take several seconds."""
+    env = dict(os.environ, PYTHONUNBUFFERED="1")  # its lines as they come, not at exit
     proc = subprocess.Popen(
-        ["ros2", *args],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env=dict(os.environ),
+        ["ros2", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env
     )
-    time.sleep(seconds)
+    assert proc.stdout is not None
+    assert proc.stderr is not None
+    out: list[str] = []
+    err: list[str] = []
+    seen = threading.Event()
+
+    def read(stream: IO[str], into: list[str]) -> None:
+        for line in stream:
+            into.append(line)
+            if into is out and until in line:
+                seen.set()
+
+    readers = [
+        threading.Thread(target=read, args=(proc.stdout, out), daemon=True),
+        threading.Thread(target=read, args=(proc.stderr, err), daemon=True),
+    ]
+    for reader in readers:
+        reader.start()
+    if seen.wait(timeout_s):
+        time.sleep(after_s)
     proc.send_signal(signal.SIGINT)
     try:
-        out, err = proc.communicate(timeout=15)
+        proc.wait(timeout=15)
     except subprocess.TimeoutExpired:
         proc.kill()
-        out, err = proc.communicate()
-    return out, err
+        proc.wait()
+    for reader in readers:
+        reader.join(timeout=5)
+    return "".join(out), "".join(err)
 
 
 def noise(text: str) -> list[str]:

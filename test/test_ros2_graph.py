@@ -101,7 +101,7 @@ def test_topic_tools_run_without_warnings_and_show_the_type_hash(talker):
     assert f"GID: {gid}" in info.stdout  # the GID rmw derives from our writer's GUID
     echo = ros2("topic", "echo", "--once", "/remobot/command", "--no-daemon", "--spin-time", "1")
     assert "data: body_forward" in echo.stdout
-    hz_out, hz_err = ros2_until_interrupted("topic", "hz", "/remobot/command", seconds=5)
+    hz_out, hz_err = ros2_until_interrupted("topic", "hz", "/remobot/command", until="average rate")
     assert "average rate" in hz_out, hz_out + hz_err
     pub = ros2(
         "topic", "pub", "--once", "-w", "1", "/remobot/executed", STRING_TYPE, "{data: hello}"
