@@ -204,8 +204,8 @@ def test_a_plain_peer_sees_the_node_its_endpoints_and_their_type_hash():
 # -- parameter services over DDS ---------------------------------------------------------
 @dataclass(frozen=True, kw_only=True)
 class ProbeConfig:
-    gain: float = option(0.5, "a gain")
-    steps: int = option(3, "how many steps")
+    gain: float = option(0.5, "a gain", minimum=0.0, maximum=2.0)
+    steps: int = option(3, "how many steps", minimum=1)
     label: str | None = option(None, "an optional label")
 
 
@@ -319,6 +319,14 @@ def test_a_reply_waits_until_the_clients_reply_reader_is_matched():
             True,
         )
         assert label.additional_constraints == "'' means unset"
+        assert [(r.from_value, r.to_value, r.step) for r in gain.floating_point_range] == [
+            (0.0, 2.0, 0.0)
+        ]
+        assert (gain.integer_range, label.integer_range, label.floating_point_range) == (
+            [],
+            [],
+            [],
+        )
         assert not server.waiting
     finally:
         ctx.shutdown()
@@ -375,6 +383,8 @@ def test_from_config_describes_every_field():
     assert params.get(["label", "gain"]) == [(PARAMETER_STRING, "x"), (PARAMETER_DOUBLE, 0.5)]
     assert params.types(["steps", "zzz"]) == [PARAMETER_INTEGER, PARAMETER_NOT_SET]
     assert [p.description for p in params.describe(["steps"])] == ["how many steps"]
+    ranges = [p.value_range for p in params.describe(["gain", "steps", "label"])]
+    assert ranges == [(0.0, 2.0), (1, 2**63 - 1), None]  # one-sided: to int64's limit
     assert "is not declared on /probe" in params.refuse("zzz", PARAMETER_INTEGER, 1)
     assert "--steps 4" in params.refuse("steps", PARAMETER_INTEGER, 4)
 

@@ -290,6 +290,16 @@ def test_every_node_of_an_episode_is_in_the_graph_with_its_topics(tmp_path):
         _expect(teleop, "Subscribers", {t.EXECUTED_TOPIC: string, t.EPISODE_TOPIC: string})
         for info in (policy, bridge, recorder, teleop):
             assert len(info["Service Servers"]) == 6  # the read-only parameter services
+        # described as rclpy describes it: range, choices and former name, read-only
+        described = ros2(
+            "param", "describe", "/policy_node", "remobot.k", "method", "--no-daemon"
+        ).stdout
+        k, method = described.split("Parameter name: ")[1:]
+        assert "Type: integer" in k
+        assert "Min value: 1" in k
+        assert "formerly k" in k
+        assert "Read only: true" in k
+        assert "one of: remobot," in method
         # they leave one by one as they stop
         for name in ("teleop", "recorder", "policy_node", "sim_bridge"):
             assert stop([procs[name]]) == [0], logs[name].read_text()[-2000:]

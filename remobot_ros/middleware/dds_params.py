@@ -41,6 +41,7 @@ from remobot_ros.middleware.read_only_params import (
     PARAMETER_DOUBLE,
     PARAMETER_INTEGER,
     PARAMETER_STRING,
+    Parameter,
     ReadOnlyParameters,
 )
 from remobot_ros.qos import QoS
@@ -100,6 +101,26 @@ def to_value(type_id: int, value: Any) -> t.ParameterValue_:
     return msg
 
 
+def _descriptor(param: Parameter) -> t.ParameterDescriptor_:
+    """The ``ParameterDescriptor`` of one read-only parameter, its range included."""
+    desc = t.ParameterDescriptor_(
+        name=param.name,
+        type=param.type_id,
+        description=param.description,
+        additional_constraints=param.additional_constraints,
+        read_only=True,
+    )
+    if param.value_range is not None and param.type_id == PARAMETER_INTEGER:
+        low, high = param.value_range
+        desc.integer_range = [t.IntegerRange_(from_value=int(low), to_value=int(high))]
+    elif param.value_range is not None and param.type_id == PARAMETER_DOUBLE:
+        low, high = param.value_range
+        desc.floating_point_range = [
+            t.FloatingPointRange_(from_value=float(low), to_value=float(high))
+        ]
+    return desc
+
+
 def answer(params: ReadOnlyParameters, srv_type: str, request: Any) -> Any:
     """The response (without header) of service ``srv_type`` to ``request``."""
     if srv_type == "ListParameters":
@@ -115,16 +136,7 @@ def answer(params: ReadOnlyParameters, srv_type: str, request: Any) -> Any:
         return t.GetParameterTypesResponse_(types=params.types(list(request.names)))
     if srv_type == "DescribeParameters":
         return t.DescribeParametersResponse_(
-            descriptors=[
-                t.ParameterDescriptor_(
-                    name=p.name,
-                    type=p.type_id,
-                    description=p.description,
-                    additional_constraints=p.additional_constraints,
-                    read_only=True,
-                )
-                for p in params.describe(list(request.names))
-            ]
+            descriptors=[_descriptor(p) for p in params.describe(list(request.names))]
         )
     reasons = [params.refuse(p.name, *value_of(p.value)) for p in request.parameters]
     if srv_type == "SetParameters":

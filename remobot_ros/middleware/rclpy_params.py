@@ -6,10 +6,12 @@ with a ``ParameterDescriptor`` (:func:`descriptor`): its type, the field's help 
 description, the field's range (``IntegerRange`` / ``FloatingPointRange``; one-sided
 ranges run to the int64 limit or infinity), ``read_only`` unless the field is marked
 ``runtime`` (:func:`remobot_ros.config.option`), and in ``additional_constraints``, "; "
-apart: its allowed names (``one of: ...``), its former names (``formerly k``) and, when
-read-only, ``read-only: set it when the node starts``. Values given by the node's flags are
-declared with ``ignore_override``, so the parameters always equal the config in force
-(``ros2 param get/dump`` tell the truth).
+apart: its allowed names (``one of: ...``), its former names (``formerly k``), what an
+optional field's stand-in for None means (``'' means unset``) and, when read-only,
+``read-only: set it when the node starts`` (the dds backend describes the same, from the
+same helpers in :mod:`~remobot_ros.middleware.read_only_params`). Values given by the
+node's flags are declared with ``ignore_override``, so the parameters always equal the
+config in force (``ros2 param get/dump`` tell the truth).
 
 :class:`ConfigWatcher` is the ``add_on_set_parameters_callback``: a ``ros2 param set`` of
 a field is validated through the same config dataclass (all the config's checks, not
@@ -21,7 +23,6 @@ ignored.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -35,6 +36,7 @@ from rcl_interfaces.msg import (
 
 from remobot_ros import config as config_mod
 from remobot_ros.errors import ConfigError
+from remobot_ros.middleware.read_only_params import constraint_notes, value_range
 
 _TYPES = {
     bool: ParameterType.PARAMETER_BOOL,
@@ -42,8 +44,6 @@ _TYPES = {
     float: ParameterType.PARAMETER_DOUBLE,
     str: ParameterType.PARAMETER_STRING,
 }
-#: the integer bounds of a parameter with a one-sided range
-INT64_MIN, INT64_MAX = -(2**63), 2**63 - 1
 
 
 def descriptor(spec: config_mod.Setting) -> ParameterDescriptor:
@@ -54,31 +54,16 @@ def descriptor(spec: config_mod.Setting) -> ParameterDescriptor:
         description=spec.description,
         read_only=spec.read_only,
     )
-    constraints = []
-    if spec.choices:
-        constraints.append(f"one of: {', '.join(spec.choices)}")
-    if spec.aliases:
-        constraints.append(f"formerly {', '.join(spec.aliases)}")
+    constraints = constraint_notes(spec)
     if spec.read_only:
         constraints.append("read-only: set it when the node starts")
     desc.additional_constraints = "; ".join(constraints)
-    if spec.minimum is None and spec.maximum is None:
-        return desc
-    if spec.kind is int:
-        desc.integer_range = [
-            IntegerRange(
-                from_value=INT64_MIN if spec.minimum is None else int(spec.minimum),
-                to_value=INT64_MAX if spec.maximum is None else int(spec.maximum),
-                step=0,
-            )
-        ]
-    elif spec.kind is float:
+    bounds = value_range(spec)
+    if bounds is not None and spec.kind is int:
+        desc.integer_range = [IntegerRange(from_value=bounds[0], to_value=bounds[1], step=0)]
+    elif bounds is not None:
         desc.floating_point_range = [
-            FloatingPointRange(
-                from_value=-math.inf if spec.minimum is None else float(spec.minimum),
-                to_value=math.inf if spec.maximum is None else float(spec.maximum),
-                step=0.0,
-            )
+            FloatingPointRange(from_value=bounds[0], to_value=bounds[1], step=0.0)
         ]
     return desc
 

@@ -38,6 +38,40 @@ DEPTH_RECURSIVE = 0
 SEPARATOR = "."
 #: what the None stand-ins mean, for the descriptors of optional fields
 _NONE_NOTE = {str: "'' means unset", int: "-1 means unset", float: "nan means unset"}
+#: the integer bounds of a parameter with a one-sided range
+INT64_MIN, INT64_MAX = -(2**63), 2**63 - 1
+
+
+def constraint_notes(spec: config_mod.Setting) -> list[str]:
+    """What a descriptor's ``additional_constraints`` says of ``spec`` on every backend:
+    its choices, its former names, what an optional field's stand-in for None means."""
+    notes = []
+    if spec.choices:
+        notes.append(f"one of: {', '.join(spec.choices)}")
+    if spec.aliases:
+        notes.append(f"formerly {', '.join(spec.aliases)}")
+    if spec.optional and spec.kind in _NONE_NOTE:
+        notes.append(_NONE_NOTE[spec.kind])
+    return notes
+
+
+def value_range(spec: config_mod.Setting) -> tuple[int, int] | tuple[float, float] | None:
+    """``(from, to)`` of an int or float setting with a minimum or maximum, as ROS's
+    ``IntegerRange`` / ``FloatingPointRange`` hold it (a one-sided range runs to the
+    int64 limit or infinity); None for no bounds or another type."""
+    if spec.minimum is None and spec.maximum is None:
+        return None
+    if spec.kind is int:
+        return (
+            INT64_MIN if spec.minimum is None else int(spec.minimum),
+            INT64_MAX if spec.maximum is None else int(spec.maximum),
+        )
+    if spec.kind is float:
+        return (
+            -math.inf if spec.minimum is None else float(spec.minimum),
+            math.inf if spec.maximum is None else float(spec.maximum),
+        )
+    return None
 
 
 @dataclass(frozen=True)
@@ -49,6 +83,8 @@ class Parameter:
     value: Any
     description: str
     additional_constraints: str = ""
+    #: ``(from, to)`` for an int or float with bounds (:func:`value_range`)
+    value_range: tuple[int, int] | tuple[float, float] | None = None
 
 
 class ReadOnlyParameters:
@@ -70,8 +106,9 @@ class ReadOnlyParameters:
     def from_config(cls, config: Any, *, node: str, backend: str) -> ReadOnlyParameters:
         """One parameter per setting of ``config`` (a config dataclass instance, nested
         settings by their dotted names), with the value the node runs with, the field's
-        help as its description and, for an optional field, what ROS's stand-in for None
-        means as its additional constraints (``'' means unset``); no range or choices."""
+        help as its description, its range, and as its additional constraints its choices,
+        its former names and, for an optional field, what ROS's stand-in for None means
+        (``'' means unset``): the descriptor rclpy declares, all read-only."""
         values = config_mod.ros_values(config)
         params = [
             Parameter(
@@ -79,7 +116,8 @@ class ReadOnlyParameters:
                 type_id=TYPE_IDS[s.kind],
                 value=values[s.name],
                 description=s.description,
-                additional_constraints=_NONE_NOTE.get(s.kind, "") if s.optional else "",
+                additional_constraints="; ".join(constraint_notes(s)),
+                value_range=value_range(s),
             )
             for s in config_mod.settings(type(config))
         ]
