@@ -156,6 +156,21 @@ def test_ray_gives_the_process_pools_trials(cluster, tmp_path, demos, method):
     assert "executor" not in header["config"]  # where trials ran is no part of the result
 
 
+def test_a_trained_encoder_gives_the_pools_trials_on_ray(cluster, tmp_path):
+    """VINN (BYOL), a tiny BYOL: the checkpoint travels in the payload (a worker on another
+    node has no ``<out>``; test_policy_vinn_byol builds the encoder from those bytes)."""
+    from remobot_ros.policies import MethodOptions
+
+    tiny = {"width": 16, "height": 12, "channels": 4, "dim": 8, "epochs": 4, "batch_size": 16}
+    kw = {"method": "vinn_byol", "options": MethodOptions(vinn_byol=tiny), "demos": 4}
+    pool = evaluate(_config(tmp_path / "p", workers=2, **kw), progress=False)
+    on_ray = evaluate(_config(tmp_path / "r", executor="ray", **kw), progress=False)
+    assert on_ray.complete
+    assert not on_ray.errors
+    assert on_ray.header["encoder_id"] == pool.header["encoder_id"]
+    assert _strip(on_ray.trials) == _strip(pool.trials)
+
+
 def test_a_ray_run_resumes_and_grows(cluster, tmp_path, demos):
     first = evaluate(_config(tmp_path, executor="ray", trials=2), demos=demos, progress=False)
     assert len(first.trials) == 2

@@ -166,6 +166,41 @@ def test_vinn_byol_runs_through_the_harness_and_replays(tmp_path, monkeypatch):
     ]
 
 
+def test_a_worker_without_the_drivers_files_gets_the_checkpoint_from_the_payload(
+    frames, tmp_path, monkeypatch
+):
+    """A Ray worker on another machine cannot read ``<out>/checkpoints/``: the payload
+    carries the checkpoint's bytes and the worker writes its own copy, from which the
+    same encoder (same id, same features) is built; where the driver's file is there
+    with the same bytes, it is used as it is."""
+    from remobot_ros.eval.executors import CHECKPOINT_CACHE, Payload, local_encoder, with_checkpoint
+
+    choice = fit_encoder(
+        frames, VinnByolOptions(**TINY), seed=0, cache_dir=tmp_path / "out", progress=False
+    )
+    driver = choice.create()
+    config = _tiny_run(tmp_path / "out")
+    payload = with_checkpoint(
+        Payload(config=config, recipe=None, env_factory="toy", encoder=choice)
+    )
+    assert payload.checkpoint == (driver.path.name, driver.path.read_bytes())
+    assert local_encoder(payload) == choice  # one machine: the driver's own file
+    node = tmp_path / "other_node_tmp"
+    node.mkdir()
+    monkeypatch.setattr("tempfile.tempdir", str(node))
+    driver.path.unlink()  # not on this node
+    local = local_encoder(payload)
+    copy = dict(local.options)["checkpoint"]
+    assert copy.startswith(str(node / CHECKPOINT_CACHE))
+    worker = local.create()
+    assert (worker.id, worker.describe()) == (driver.id, driver.describe())
+    images = np.random.default_rng(0).integers(0, 256, (3, 24, 32, 3), dtype=np.uint8)
+    np.testing.assert_array_equal(worker.encode(images), driver.encode(images))
+    assert local_encoder(payload) == local  # the copy is written once, then reused
+    plain = Payload(config=config, recipe=None, env_factory="toy")
+    assert with_checkpoint(plain).checkpoint is None  # the thumbnail: nothing to carry
+
+
 @pytest.fixture
 def tiny_byol_default():
     """``--encoder byol`` trains with BYOL's defaults (minutes): a tiny variant here."""

@@ -10,10 +10,13 @@ freshly reset policy, so where it runs does not change what it does:
 * ``ray``: one Ray task per trial (``num_cpus=1``) on the cluster at ``address``
   (``""``: ``RAY_ADDRESS`` or the cluster of this node, as ``ray.init("auto")``);
   the cluster's CPUs decide how many run at once (``workers`` is not used). The payload (the
-  config, the demonstrations' features, a trained BC network) goes into the
-  object store once; each worker process builds the policy once per run. Every
-  node needs remobot_ros and the same Ray (``pip install 'remobot_ros[ray]'``);
-  the bags are not needed there (their features travel in the payload).
+  config, the demonstrations' features, a trained BC network, the checkpoint of an
+  encoder trained for the run) goes into the object store once; each worker process
+  builds the policy once per run. Every node needs remobot_ros and the same Ray
+  (``pip install 'remobot_ros[ray]'``); neither the bags nor ``--out`` are needed there
+  (the features and the weights travel in the payload; a trained encoder's checkpoint is
+  written to the node's temporary folder when its path is not there,
+  :func:`local_encoder`).
 
 A trial that raises is recorded with its error (retried by the next run). A Ray
 task whose worker dies is retried by Ray (``RAY_TASK_RETRIES`` times) and then
@@ -24,16 +27,21 @@ run with an :class:`~remobot_ros.errors.EvaluationError`, the finished trials ke
 from __future__ import annotations
 
 import contextlib
+import dataclasses
+import hashlib
 import logging
 import multiprocessing
 import os
+import tempfile
 import uuid
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
+from remobot_ros import atomic
 from remobot_ros.errors import ConfigError, EvaluationError
 from remobot_ros.eval.config import EvalConfig
 from remobot_ros.eval.episodes import resolve, run_episode
@@ -45,6 +53,10 @@ _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 #: times Ray re-runs a task whose worker process died before recording it as failed
 RAY_TASK_RETRIES = 2
 Job = tuple[int, int]  # (trial index, environment seed)
+#: the encoder option that names a trained encoder's weights file (``byol``)
+CHECKPOINT_OPTION = "checkpoint"
+#: where a worker writes a checkpoint that came in the payload (under the temporary folder)
+CHECKPOINT_CACHE = "remobot_checkpoints"
 
 
 @dataclass(frozen=True)
@@ -57,8 +69,46 @@ class Payload:
     #: the encoder the method observes through, when it was prepared (trained) for the run
     #: (None: the config's ``observed_encoder``)
     encoder: EncoderChoice | None = None
+    #: ``(file name, bytes)`` of the trained encoder's checkpoint, for workers on other
+    #: machines (:func:`with_checkpoint`; None: none, or the workers share the driver's files)
+    checkpoint: tuple[str, bytes] | None = None
     #: tells a reused (Ray) worker process whether it already holds this run's policy
     token: str = field(default_factory=lambda: uuid.uuid4().hex)
+
+
+def with_checkpoint(payload: Payload) -> Payload:
+    """``payload`` carrying its encoder's checkpoint file (``checkpoint=<path>`` among the
+    encoder's options), so a worker that cannot read the driver's ``--out`` still builds
+    the same encoder; unchanged when the encoder has no checkpoint."""
+    path = dict(payload.encoder.options).get(CHECKPOINT_OPTION) if payload.encoder else None
+    if not path:
+        return payload
+    file = Path(path)
+    return dataclasses.replace(payload, checkpoint=(file.name, file.read_bytes()))
+
+
+def local_encoder(payload: Payload) -> EncoderChoice:
+    """The run's encoder choice with a checkpoint this process can read: the driver's
+    path where it holds the same bytes (one machine, a shared ``--out``), else a copy of
+    the payload's bytes under ``<tmp>/remobot_checkpoints/<sha256[:16]>/<file name>``
+    (written once, atomically; the same file name, so the encoder's id and description
+    are the driver's)."""
+    choice = payload.encoder or payload.config.observed_encoder
+    if payload.checkpoint is None:
+        return choice
+    name, data = payload.checkpoint
+    options = dict(choice.options)
+    path = Path(options[CHECKPOINT_OPTION])
+    with contextlib.suppress(OSError):
+        if path.is_file() and path.read_bytes() == data:
+            return choice
+    digest = hashlib.sha256(data).hexdigest()[:16]
+    local = Path(tempfile.gettempdir()) / CHECKPOINT_CACHE / digest / name
+    if not (local.is_file() and local.read_bytes() == data):
+        local.parent.mkdir(parents=True, exist_ok=True)
+        atomic.write_bytes(local, data)
+    options[CHECKPOINT_OPTION] = str(local)
+    return EncoderChoice(choice.name, tuple(sorted(options.items())))
 
 
 # --- the trial worker (spawn-safe: module-level state set by an initializer) --------
@@ -71,7 +121,7 @@ def _init_worker(payload: Payload) -> None:
         token=payload.token,
         config=payload.config,
         policy=payload.recipe.build(),
-        encoder=(payload.encoder or payload.config.observed_encoder).create(),
+        encoder=local_encoder(payload).create(),
         factory=resolve(payload.env_factory),
         stages=get_task(payload.config.task).stages,
     )
@@ -222,7 +272,7 @@ def _ray_results(payload: Payload, jobs: list[Job], *, address: str):
     connected = connect_ray(address)
     try:
         trial = ray.remote(num_cpus=1, max_retries=RAY_TASK_RETRIES)(_ray_trial)
-        payload_ref = ray.put(payload)
+        payload_ref = ray.put(with_checkpoint(payload))
         running: dict[Any, Job] = {trial.remote(payload_ref, job): job for job in jobs}
         while running:
             done, _ = ray.wait(list(running), num_returns=1)
@@ -246,4 +296,11 @@ def _ray_results(payload: Payload, jobs: list[Job], *, address: str):
             ray.shutdown()
 
 
-__all__ = ["RAY_TASK_RETRIES", "Payload", "connect_ray", "iter_results"]
+__all__ = [
+    "RAY_TASK_RETRIES",
+    "Payload",
+    "connect_ray",
+    "iter_results",
+    "local_encoder",
+    "with_checkpoint",
+]
