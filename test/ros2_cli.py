@@ -52,15 +52,15 @@ def ros2_until_interrupted(
     err: list[str] = []
     seen = threading.Event()
 
-    def read(stream: IO[str], into: list[str]) -> None:
+    def read(stream: IO[str], into: list[str], watch: bool) -> None:
         for line in stream:
             into.append(line)
-            if into is out and until in line:
+            if watch and until in line:
                 seen.set()
 
     readers = [
-        threading.Thread(target=read, args=(proc.stdout, out), daemon=True),
-        threading.Thread(target=read, args=(proc.stderr, err), daemon=True),
+        threading.Thread(target=read, args=(proc.stdout, out, True), daemon=True),
+        threading.Thread(target=read, args=(proc.stderr, err, False), daemon=True),
     ]
     for reader in readers:
         reader.start()

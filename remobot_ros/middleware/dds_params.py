@@ -110,14 +110,13 @@ def _descriptor(param: Parameter) -> t.ParameterDescriptor_:
         additional_constraints=param.additional_constraints,
         read_only=True,
     )
-    if param.value_range is not None and param.type_id == PARAMETER_INTEGER:
-        low, high = param.value_range
-        desc.integer_range = [t.IntegerRange_(from_value=int(low), to_value=int(high))]
-    elif param.value_range is not None and param.type_id == PARAMETER_DOUBLE:
-        low, high = param.value_range
-        desc.floating_point_range = [
-            t.FloatingPointRange_(from_value=float(low), to_value=float(high))
-        ]
+    if param.value_range is None:  # (only an int or a float has one)
+        return desc
+    low, high = param.value_range
+    if param.type_id == PARAMETER_INTEGER:
+        desc.integer_range = [t.IntegerRange_(from_value=low, to_value=high)]
+    else:
+        desc.floating_point_range = [t.FloatingPointRange_(from_value=low, to_value=high)]
     return desc
 
 
