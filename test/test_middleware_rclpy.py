@@ -83,6 +83,39 @@ def test_spin_ends_quietly_on_an_external_shutdown(rclpy):
     assert not ctx.ok()
 
 
+def test_a_shutdown_raced_by_rclpys_signal_thread_is_a_clean_stop(rclpy, monkeypatch):
+    """On Ctrl-C rclpy's handler thread may shut the context down between
+    ``try_shutdown``'s ``ok()`` and its ``shutdown()`` (ros2/rclpy#1352): rcl's error
+    that follows means the stop happened, and rclpy can be initialised again after."""
+    ctx = open_backend("rclpy", node_name="raced")
+    cls = type(ctx.node.context)
+    real = cls.try_shutdown
+    raced: list[str] = []
+
+    def lost_the_race(self) -> None:
+        handle = self.handle
+        real(self)  # the signal thread's shutdown, done first
+        if not raced:
+            with handle:
+                try:
+                    handle.shutdown()  # ours, after ok() said yes
+                except Exception as exc:  # the genuine error rcl raises
+                    raced.append(str(exc))
+                    raise
+
+    monkeypatch.setattr(cls, "try_shutdown", lost_the_race)
+    ctx.shutdown()
+    assert len(raced) == 1
+    assert "already called" in raced[0]
+    assert not ctx.ok()
+    assert not rclpy.ok()
+    monkeypatch.undo()
+    again = open_backend("rclpy", node_name="after")
+    assert rclpy.ok()
+    again.shutdown()
+    assert not rclpy.ok()
+
+
 def test_messages_and_qos_with_plain_rclpy_nodes(rclpy):
     from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
     from sensor_msgs.msg import Image as RosImage

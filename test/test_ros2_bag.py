@@ -187,7 +187,12 @@ def test_ros2_bag_record_of_a_live_episode_builds_a_dataset_the_policy_replays(
         live = _observe(ctx, procs, logs["policy"])
     finally:
         codes = stop(procs[::-1])
-    assert codes == [0, 0, 0], logs["record"].read_text()[-2000:]
+    stopped = dict(zip(("policy", "bridge", "record"), codes, strict=True))
+    assert set(stopped.values()) == {0}, "\n".join(
+        f"{name} exited {code}:\n{logs[name].read_text()[-2000:]}"
+        for name, code in stopped.items()
+        if code != 0
+    )
     actions = [r.status.primitive for r in live.steps[1:]]
 
     info = _remobot("bags", "info", str(bag), env=ros2_env)

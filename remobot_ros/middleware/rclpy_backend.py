@@ -53,6 +53,24 @@ from remobot_ros.middleware.base import (
 from remobot_ros.qos import DEFAULT_QOS, QoS
 
 
+def _try_shutdown() -> None:
+    """``rclpy.try_shutdown()``, where rclpy's signal handler may be shutting down too.
+
+    On Ctrl-C rclpy's own thread shuts every context down while the main thread leaves
+    ``spin`` and comes here; Jazzy's rclpy (7.1.2, in our prefix) checks ``ok()`` and
+    then shuts down without a lock shared with that thread, so the loser of the race
+    raises ``RCLError: rcl_shutdown already called on the given context`` and the node
+    would exit 1 after a clean stop (ros2/rclpy#1352, fixed in later rclpy). That error,
+    once the context is no longer valid, is the shutdown having happened.
+    """
+    try:
+        rclpy.try_shutdown()
+    except Exception:
+        if rclpy.ok():
+            raise
+        rclpy.try_shutdown()  # shut down already: this only lets a later rclpy.init() start afresh
+
+
 def ros_qos(qos: QoS) -> QoSProfile:
     """The rclpy QoS profile equal to ``qos`` (keep-last history)."""
     return QoSProfile(
@@ -235,7 +253,7 @@ class RclpyContext(Context):
         self._closed = True
         self.node.destroy_node()
         if self._owns_init:
-            rclpy.try_shutdown()
+            _try_shutdown()
 
     def _parameter_values(self, cls: type, given: Mapping[str, Any]) -> dict[str, Any]:
         """Declare one ROS parameter per setting (with its descriptor) and read them."""
