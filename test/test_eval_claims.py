@@ -7,6 +7,7 @@ import pytest
 from eval_fakes import fake
 from scipy.stats import fisher_exact
 
+from remobot_ros.errors import ConfigError
 from remobot_ros.eval import records
 from remobot_ros.eval.claims import (
     CLAIMS,
@@ -114,6 +115,34 @@ def test_runs_of_another_seed_are_not_used(tmp_path):
     runs = [_run("gap_cover", "remobot", 40), _run("gap_cover", "dtw", 10, seed=1)]
     rows = _rows(claims_table(_write(tmp_path, runs), tasks=("gap_cover",)))
     assert rows[CLAIMS[3].text][0] == NO_RUNS
+
+
+def test_claims_are_read_on_one_encoder(tmp_path):
+    """The encoders sweep puts a BYOL run at ReMoBot's main cell (the folder sorts after
+    the thumbnail's): the claims stay on the thumbnail's runs unless told otherwise."""
+    t = "curtain_open"
+    runs = [
+        _run(t, "remobot", 38),
+        _run(t, "remobot", 30, encoder="byol"),
+        _run(t, "state_only", 29),
+    ]
+    root = _write(tmp_path, runs)
+    state_only = CLAIMS[2].text
+    assert _rows(claims_table(root, tasks=(t,)))[state_only][0] == (
+        f"{REPRODUCED}: 38/40 vs 29/40, p {_p(38, 29):.2g}"
+    )
+    assert _rows(claims_table(root, tasks=(t,), encoder="byol"))[state_only][0] == NO_RUNS
+    page = "<!-- remobot:claims -->\nold\n<!-- /remobot:claims -->\n"
+    assert "38/40 vs 29/40" in fill(page, root)
+
+
+def test_two_runs_at_one_cell_are_an_error_naming_both(tmp_path):
+    t = "gap_cover"
+    runs = [_run(t, "remobot", 40), _run(t, "remobot", 30, demo_set="human-model")]
+    root = _write(tmp_path, runs)
+    with pytest.raises(ConfigError, match=r"two runs for one claims cell .*run0.* and .*run1"):
+        claims_table(root, tasks=(t,))
+    assert _rows(claims_table(root, tasks=(t,), demo_set="human-model"))  # one set: fine
 
 
 @pytest.mark.parametrize("qualifier", ["", ":human-model"])

@@ -17,6 +17,10 @@ A claim holds overall where every task reproduces it. Cells of unfinished runs a
 marked † (their verdict may still change). The paper's own figures are in the claim's
 text, so a reader sees both.
 
+The claims are about the method, so every cell is read on one encoder (default the
+thumbnail, the main table's): a run of another encoder at the same cell (the encoders
+sweep's ``--encoder byol``) is not mixed in, and two runs at one cell are an error.
+
 The verdicts are computed, never written by hand: ``<!-- remobot:claims -->`` (and
 ``:human-model``) in a page is filled by ``remobot eval report --into``.
 """
@@ -28,6 +32,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from remobot_ros.encoders import DEFAULT_ENCODER
+from remobot_ros.errors import ConfigError
 from remobot_ros.eval.config import result_config
 from remobot_ros.eval.report import (
     PARTIAL_MARK,
@@ -211,11 +217,23 @@ CLAIMS: tuple[Claim, ...] = (
 
 
 def _lookup_table(runs: Sequence[dict[str, Any]]) -> dict[tuple[str, Cell], dict[str, Any]]:
+    """``{(task, cell): run}``.
+
+    Raises:
+        ConfigError: two runs at one cell (say, of two encoders or demonstration sets):
+            which one a claim is about would be a guess.
+    """
     table: dict[tuple[str, Cell], dict[str, Any]] = {}
     for r in runs:
         c = result_config(r["config"])
         cell = (c["method"], c["variation"], int(c["k"]), int(c["l"]), int(c["demos"]))
-        table[c["task"], cell] = r
+        other = table.setdefault((c["task"], cell), r)
+        if other is not r:
+            raise ConfigError(
+                f"two runs for one claims cell ({c['task']}, method {cell[0]}, {cell[1]}, "
+                f"K={cell[2]} L={cell[3]}, {cell[4]} demos): {other.get('path')} and "
+                f"{r.get('path')}; pick one with the encoder or demonstration set filter"
+            )
     return table
 
 
@@ -235,10 +253,16 @@ def claims_table(
     *,
     seed: int = 0,
     demo_set: str | None = None,
-    encoder: str | None = None,
+    encoder: str = DEFAULT_ENCODER,
     tasks: Sequence[str] = TASK_NAMES,
 ) -> str:
-    """The claims x tasks table (markdown) from the runs under ``root`` (module doc)."""
+    """The claims x tasks table (markdown) from the runs under ``root`` on ``encoder``
+    (module doc).
+
+    Raises:
+        ConfigError: two runs at one cell (another demonstration set under ``root``:
+            give ``demo_set``).
+    """
     runs = collect(root, seed=seed, demo_set=demo_set, encoder=encoder)
     table = _lookup_table(runs)
     rows, any_partial = [], False

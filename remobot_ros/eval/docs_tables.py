@@ -133,7 +133,9 @@ def block_text(name: str, root: str | Path, settings: Mapping[str, Any] | None =
         from remobot_ros.eval.claims import claims_table
 
         runs = []  # the claims table marks its own unfinished runs
-        text = claims_table(root, seed=settings["seed"], demo_set=demo_set)
+        text = claims_table(
+            root, seed=settings["seed"], demo_set=demo_set, encoder=settings["encoder"]
+        )
     else:
         raise ConfigError(
             f"unknown results block {name!r}: expected success, stages, pvalues, "
