@@ -92,7 +92,7 @@ class EmulatorProcess:
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             if self.proc.poll() is not None:
-                raise AssertionError(f"spot_emulator exited: {self.log()[-3000:]}")
+                raise AssertionError(f"spot_emulator exited: {self.report()}")
             if self.log().count(READY_LINE) >= self.starts and self._tls_answers():
                 return self
             time.sleep(0.1)
@@ -112,6 +112,12 @@ class EmulatorProcess:
 
     def log(self) -> str:
         return self.log_path.read_text(errors="replace") if self.log_path.exists() else ""
+
+    def report(self, *, chars: int = 6000) -> str:
+        """The part of the log that explains an exit: from the first crash report
+        (faulthandler's ``Fatal Python error``, or a ``Traceback``) when there is one,
+        with the lines just before it; else the tail."""
+        return crash_report(self.log(), chars=chars)
 
     def kill(self) -> None:
         """As a power cut: SIGKILL, nothing is cleaned up."""
@@ -183,6 +189,16 @@ class Operator:
 
     def close(self) -> None:
         self.ctx.shutdown()
+
+
+def crash_report(log: str, *, chars: int = 6000) -> str:
+    """``log`` cut to ``chars`` around its first crash report: faulthandler's dump puts
+    the thread that crashed first, which a plain tail cuts off."""
+    starts = [i for i in (log.find("Fatal Python error"), log.find("Traceback")) if i >= 0]
+    if not starts:
+        return log[-chars:]
+    begin = max(0, min(starts) - 800)  # what the node logged just before
+    return log[begin : begin + chars]
 
 
 def sdk_robot(emulator: EmulatorProcess, *, name: str = "other_client") -> Any:

@@ -20,7 +20,14 @@ import time
 from pathlib import Path
 
 import pytest
-from spot_emulator_support import SECRET, USER, EmulatorProcess, interrupt, start_node
+from spot_emulator_support import (
+    SECRET,
+    USER,
+    EmulatorProcess,
+    crash_report,
+    interrupt,
+    start_node,
+)
 
 from remobot_ros.bags import find_bags, read_demonstration, read_facts
 from remobot_ros.primitives import Primitive
@@ -100,7 +107,7 @@ def test_policy_executor_and_emulator_uncover_the_table_over_dds(tmp_path):
     took = time.monotonic() - started
     text = {name: path.read_text(errors="replace") for name, path in logs.items()}
     text["spot_emulator"] = emulator.log()
-    tail = "\n".join(f"== {k}\n{v[-2500:]}" for k, v in text.items())
+    tail = "\n".join(f"== {k}\n{crash_report(v, chars=2500)}" for k, v in text.items())
     episode = [s for s in statuses if s.episode == statuses[-1].episode]
     assert episode, tail
     assert episode[-1].done, tail

@@ -42,8 +42,8 @@ def emulator(tmp_path_factory):
     code = proc.stop()
     log = proc.log()
     assert SECRET not in log
-    assert "Traceback" not in log, log[-3000:]
-    assert code == 0, log[-2000:]
+    assert "Traceback" not in log, proc.report()
+    assert code == 0, f"spot_emulator exit {code}: {proc.report()}"
 
 
 @pytest.fixture(scope="module")
@@ -212,10 +212,17 @@ def test_image_service_errors_are_camera_errors_that_say_what_to_check(executor,
     with pytest.raises(CameraError, match="InternalServerError"):
         ex.capture()
     operator.send("camera_ok")
+    asked_ns = time.time_ns()
     frame = ex.capture()
+    answered_ns = time.time_ns()
     assert frame.rgb.shape == (480, 640, 3)
     assert frame.rgb.std() > 5
-    assert abs(frame.stamp_ns - time.time_ns()) < 1e9  # the robot's clock, converted
+    # taken on the robot's clock between the request and its answer, converted to ours
+    # (time sync's estimate is good to half a round trip: far less than the margin)
+    margin_ns = 0.25e9
+    assert asked_ns - margin_ns <= frame.stamp_ns <= answered_ns + margin_ns, (
+        f"stamp {frame.stamp_ns} not within [{asked_ns}, {answered_ns}] +- {margin_ns:.0f} ns"
+    )
 
 
 def test_an_emulator_killed_and_started_again_is_logged_into_again(tmp_path, caplog):
