@@ -70,6 +70,7 @@ from remobot_ros.middleware.dds_graph import (  # noqa: E402
     announce_on,
     endpoint_user_data,
 )
+from remobot_ros.middleware.dds_take import take  # noqa: E402
 from remobot_ros.middleware.dds_types import IDL_TYPES  # noqa: E402
 
 #: samples taken from one reader per take() call
@@ -308,8 +309,8 @@ class DdsContext(Context):
         self._guard.set(False)
         ran = False
         for sub in list(self._subs):
-            while self._ok:
-                samples = sub.reader.take(N=_TAKE_BATCH)
+            while self._ok and sub.condition.is_triggered():  # a sample (or notice) waits
+                samples = take(sub.reader, _TAKE_BATCH)  # Ctrl-C cannot crash it
                 for sample in samples:
                     if not isinstance(sample, InvalidSample):  # dispose/unregister notices
                         sub.callback(to_neutral(sub.kind, sample))

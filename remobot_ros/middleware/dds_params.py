@@ -36,6 +36,7 @@ from cyclonedds.sub import DataReader
 
 from remobot_ros.middleware import dds_param_types as t
 from remobot_ros.middleware.dds_graph import endpoint_user_data, parse_user_data
+from remobot_ros.middleware.dds_take import take
 from remobot_ros.middleware.read_only_params import (
     PARAMETER_BOOL,
     PARAMETER_DOUBLE,
@@ -201,7 +202,8 @@ class ServiceServer:
     def spin_once(self) -> bool:
         """Answer the requests that came in and retry waiting replies; True if any."""
         ran = False
-        for request in self.reader.take(N=16):
+        requests = take(self.reader, 16) if self.condition.is_triggered() else []
+        for request in requests:  # (take: Ctrl-C cannot crash it)
             if isinstance(request, InvalidSample):
                 continue
             try:
