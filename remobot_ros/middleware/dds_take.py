@@ -38,7 +38,7 @@ def take(reader: Any, n: int) -> list[Any]:
     if threading.current_thread() is not threading.main_thread():
         return list(reader.take(N=n))
     caught: list[int] = []
-    previous: dict[int, Any] = {}
+    previous: dict[signal.Signals, Any] = {}
     for sig in DEFERRED_SIGNALS:
         handler = signal.getsignal(sig)
         if handler is None:  # installed outside Python: not ours to swap
@@ -48,7 +48,7 @@ def take(reader: Any, n: int) -> list[Any]:
     try:
         return list(reader.take(N=n))
     finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        for sig in caught:
-            signal.raise_signal(sig)  # the restored handler runs it, out here
+        for held, handler in previous.items():
+            signal.signal(held, handler)
+        for signum in caught:
+            signal.raise_signal(signum)  # the restored handler runs it, out here
