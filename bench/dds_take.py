@@ -16,31 +16,17 @@ publisher and a subscription on a ``std_msgs/String`` topic:
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import sys
 import time
 from typing import Any
 
-
-def _per_call_us(fn: Any, repeats: int, rounds: int) -> float:
-    best = float("inf")
-    for _ in range(rounds):
-        start = time.perf_counter()
-        for _ in range(repeats):
-            fn()
-        best = min(best, (time.perf_counter() - start) / repeats)
-    return best * 1e6
+from microbench import parse_repeats, per_call_us
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n\n")[0])
-    parser.add_argument("--repeats", type=int, default=2000, help="calls per round")
-    parser.add_argument("--rounds", type=int, default=5, help="rounds (the best counts)")
-    args = parser.parse_args(argv)
-    if args.repeats < 1 or args.rounds < 1:
-        parser.error(f"--repeats and --rounds must be >= 1, got {args.repeats}, {args.rounds}")
+    args = parse_repeats(__doc__, argv)
 
     from remobot_ros.middleware.loopback import loopback_env
 
@@ -66,15 +52,15 @@ def main(argv: list[str] | None = None) -> int:
 
             return once
 
-        write_only = _per_call_us(lambda: pub.publish(msg), args.repeats, args.rounds)
+        write_only = per_call_us(lambda: pub.publish(msg), args.repeats, args.rounds)
         reader.take(N=args.repeats * args.rounds + 16)  # drain what write_only wrote
-        plain = _per_call_us(write_and(lambda: reader.take(N=16)), args.repeats, args.rounds)
-        held = _per_call_us(write_and(lambda: take(reader, 16)), args.repeats, args.rounds)
+        plain = per_call_us(write_and(lambda: reader.take(N=16)), args.repeats, args.rounds)
+        held = per_call_us(write_and(lambda: take(reader, 16)), args.repeats, args.rounds)
         idle_ctx = DdsContext(node_name="bench_dds_take_idle")
         try:
             for name in ("bench/idle_a", "bench/idle_b", "bench/idle_c"):
                 idle_ctx.create_subscription(name, "string", lambda _msg: None)
-            idle = _per_call_us(lambda: idle_ctx.spin_once(0.0), args.repeats, args.rounds)
+            idle = per_call_us(lambda: idle_ctx.spin_once(0.0), args.repeats, args.rounds)
         finally:
             idle_ctx.shutdown()
     finally:

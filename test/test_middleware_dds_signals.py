@@ -10,44 +10,26 @@ as the first ``SampleInfo`` is being built, inside the take, and the node spins 
 from __future__ import annotations
 
 import signal
-import subprocess
-import sys
 import textwrap
 import threading
 
 import pytest
-
-CHILD_TIMEOUT_S = 60.0
+from signal_in_take_support import run_child
 
 #: a node with one sample waiting; the signal is raised as its SampleInfo is built
 CHILD = textwrap.dedent(
     """
-    import signal, sys, time
+    import signal, sys
     from cyclonedds.internal import SampleInfo
-    from remobot_ros.middleware import String
+    from signal_in_take_support import one_message_waiting, raise_when_entered
     from remobot_ros.middleware.dds import DdsContext
     from remobot_ros.nodes.runtime import _terminate_like_ctrl_c
 
-    SIG = getattr(signal, sys.argv[1])
     _terminate_like_ctrl_c()  # SIGTERM ends a node as Ctrl-C does (run_node's handler)
-    building = SampleInfo.__init__.__code__
-    raised = []
-
-    def hook(frame, event, arg):
-        if event == "call" and frame.f_code is building and not raised:
-            raised.append(True)
-            signal.raise_signal(SIG)
-
     ctx = DdsContext(node_name="signal_in_take")
-    got = []
-    ctx.create_subscription("chatter", "string", got.append)
-    pub = ctx.create_publisher("chatter", "string")
-    deadline = time.monotonic() + 20
-    while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
-        ctx.spin_once(0.05)
-    pub.publish(String(data="hello"))
-    time.sleep(0.3)  # the sample is in the reader
-    sys.setprofile(hook)
+    ctx.create_subscription("chatter", "string", lambda _msg: None)
+    one_message_waiting(ctx)
+    raised = raise_when_entered(SampleInfo.__init__.__code__, getattr(signal, sys.argv[1]))
     ctx.spin()  # returns on Ctrl-C, as for any node
     sys.setprofile(None)
     print(f"stopped cleanly; signal raised while building a SampleInfo: {bool(raised)}")
@@ -58,16 +40,8 @@ CHILD = textwrap.dedent(
 
 @pytest.mark.parametrize("signame", ["SIGINT", "SIGTERM"])
 def test_a_stop_signal_inside_a_take_stops_the_spin_instead_of_crashing(tmp_path, signame):
-    script = tmp_path / "child.py"
-    script.write_text(CHILD)
-    child = subprocess.run(
-        [sys.executable, "-X", "faulthandler", str(script), signame],
-        capture_output=True,
-        text=True,
-        timeout=CHILD_TIMEOUT_S,
-    )
-    out = child.stdout + child.stderr
-    assert child.returncode == 0, f"exit {child.returncode} (-11: SIGSEGV):\n{out[-3000:]}"
+    code, out = run_child(tmp_path, CHILD, signame)
+    assert code == 0, f"exit {code} (-11: SIGSEGV):\n{out[-3000:]}"
     assert "signal raised while building a SampleInfo: True" in out, out[-3000:]
 
 

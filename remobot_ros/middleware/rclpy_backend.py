@@ -28,8 +28,11 @@ from __future__ import annotations
 
 import array
 import contextlib
+import signal
+import socket
 import sys
-from collections.abc import Callable, Mapping, Sequence
+import threading
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -69,6 +72,67 @@ def _try_shutdown() -> None:
         if rclpy.ok():
             raise
         rclpy.try_shutdown()  # shut down already: this only lets a later rclpy.init() start afresh
+
+
+#: the signals that stop a node (SIGTERM is treated as Ctrl-C; rclpy handles both)
+STOP_SIGNALS = frozenset({int(signal.SIGINT), int(signal.SIGTERM)})
+
+
+class StopSignals:
+    """Whether SIGINT or SIGTERM reached Python while rclpy ran, told by Python's wakeup fd.
+
+    rclpy's C handler calls Python's and tells its own thread to shut the context down.
+    Python raises ``KeyboardInterrupt`` at the next bytecode; when that bytecode is in the
+    message class rclpy's C++ take is building, pybind11 reports ``RuntimeError: Unable to
+    convert call argument to Python object`` and the interrupt is gone. If rclpy's thread
+    has not shut the context down yet (a loaded machine), that error looks like any other
+    (a policy node exited 1 at ``ros2 launch``'s Ctrl-C so, in CI). Python's C handler
+    writes each signal's number to the wakeup fd, so the arrival is known for certain,
+    without replacing a handler (which would drop rclpy's).
+
+    Only on the main thread (Python's rule for the wakeup fd) and only where no one else
+    (asyncio) holds it; elsewhere :meth:`arrived` is ``False`` and the caller falls back
+    on ``context.ok()``.
+    """
+
+    def __init__(self) -> None:
+        self._reader, self._writer = socket.socketpair()
+        self._reader.setblocking(False)
+        self._writer.setblocking(False)
+
+    @contextlib.contextmanager
+    def watching(self) -> Iterator[None]:
+        """Point the wakeup fd at this watch for the ``with`` block, then put it back."""
+        if self._writer.fileno() == -1 or threading.current_thread() is not threading.main_thread():
+            yield
+            return
+        self.arrived()  # nothing from before this call counts
+        previous = signal.set_wakeup_fd(self._writer.fileno(), warn_on_full_buffer=False)
+        if previous != -1:  # someone else's: leave it to them
+            signal.set_wakeup_fd(previous)
+            yield
+            return
+        try:
+            yield
+        finally:
+            signal.set_wakeup_fd(-1)
+
+    def arrived(self) -> bool:
+        """Whether a stop signal was written since the last look (and forget what was)."""
+        seen: set[int] = set()
+        while True:
+            try:
+                chunk = self._reader.recv(256)
+            except (BlockingIOError, OSError):
+                break
+            if not chunk:
+                break
+            seen.update(chunk)
+        return bool(seen & STOP_SIGNALS)
+
+    def close(self) -> None:
+        self._reader.close()
+        self._writer.close()
 
 
 def ros_qos(qos: QoS) -> QoSProfile:
@@ -172,6 +236,7 @@ class RclpyContext(Context):
         self.node = Node(node_name, namespace=self.namespace)
         self._ran = False
         self._closed = False
+        self._stops = StopSignals()
 
     @property
     def logger(self) -> Logger:
@@ -225,23 +290,32 @@ class RclpyContext(Context):
         return self.node.create_timer(float(period_s), self._track(callback), clock=clock)
 
     def spin_once(self, timeout_s: float | None = 0.0) -> bool:
+        """One round of rclpy's executor; a Ctrl-C lost inside a take is ``KeyboardInterrupt``."""
         self._ran = False
-        if timeout_s is None:
-            rclpy.spin_once(self.node)
-        else:
-            rclpy.spin_once(self.node, timeout_sec=timeout_s)
+        try:
+            with self._stops.watching():
+                if timeout_s is None:
+                    rclpy.spin_once(self.node)
+                else:
+                    rclpy.spin_once(self.node, timeout_sec=timeout_s)
+        except Exception as exc:
+            if self._stops.arrived():
+                raise KeyboardInterrupt from exc
+            raise
         return self._ran
 
     def spin(self) -> None:
         # the demos' try/except-pass around rclpy.spin(node)
         with contextlib.suppress(KeyboardInterrupt, ExternalShutdownException):
             try:
-                rclpy.spin(self.node)
+                with self._stops.watching():
+                    rclpy.spin(self.node)
             except Exception:
                 # a SIGINT (rclpy's handler shuts the context down) that lands while the
                 # executor builds its wait set surfaces as RCLError "the given context is
-                # not valid": that is the external shutdown too
-                if self.node.context.ok():
+                # not valid", and one that lands while a take builds its message as
+                # pybind11's RuntimeError (StopSignals): both are the stop too
+                if self.node.context.ok() and not self._stops.arrived():
                     raise
 
     def ok(self) -> bool:
@@ -251,6 +325,7 @@ class RclpyContext(Context):
         if self._closed:
             return
         self._closed = True
+        self._stops.close()
         self.node.destroy_node()
         if self._owns_init:
             _try_shutdown()
