@@ -3,7 +3,10 @@
 * per-decision time of every method (``act``) on 20 toy demonstrations, against
   State Only (the cheapest retrieval) measured in the same run;
 * BC training time on a simulator-sized dataset (700 rows x 2304 features);
-* trial throughput with 2 spawned workers against serial, same trials.
+* trial throughput with 2 spawned workers against serial, same trials;
+* the same 2 workers with one fresh process per trial (the simulator's executors,
+  ``fresh_process_per_trial``): from the fork server, and spawned, against the reused
+  workers of the line above.
 
 Usage: ``python bench/eval.py [--trials 8]``.
 """
@@ -19,8 +22,9 @@ import numpy as np
 
 from remobot_ros.encoders import get_encoder
 from remobot_ros.eval.config import EvalConfig
+from remobot_ros.eval.episodes import fresh_process_per_trial
 from remobot_ros.eval.runner import evaluate, method_recipe
-from remobot_ros.eval.toy import build_demos
+from remobot_ros.eval.toy import build_demos, make_env
 from remobot_ros.policies import method_names
 from remobot_ros.policies.bc import BCPolicy
 
@@ -40,6 +44,12 @@ def decision_times(demos, *, repeats: int) -> dict[str, float]:
             policy.act(f)
         out[method] = 1e3 * (time.perf_counter() - start) / len(feats)
     return out
+
+
+@fresh_process_per_trial
+def fresh_toy_env(task: str, variation: str = "default"):
+    """The toy world, marked for one process per trial (what the simulator gets)."""
+    return make_env(task, variation)
 
 
 def main() -> None:
@@ -70,6 +80,26 @@ def main() -> None:
             start = time.perf_counter()
             evaluate(config, demos=demos, progress=False)
             walls[workers] = time.perf_counter() - start
+        import multiprocessing
+
+        from remobot_ros.eval import executors
+
+        forkserver_context = executors._fresh_context
+        for name in ("forkserver", "spawn"):
+            if name == "spawn":  # what a fresh process per trial costs without the fork server
+                executors._fresh_context = lambda _payload: multiprocessing.get_context("spawn")
+            config = EvalConfig(
+                task="table_uncover",
+                method="remobot",
+                env="toy",
+                trials=args.trials,
+                out=f"{tmp}/fresh-{name}",
+                workers=2,
+            )
+            start = time.perf_counter()
+            evaluate(config, env_factory=fresh_toy_env, demos=demos, progress=False)
+            walls[name] = time.perf_counter() - start
+        executors._fresh_context = forkserver_context
     print(
         json.dumps(
             {
@@ -83,6 +113,10 @@ def main() -> None:
                 "serial_s": round(walls[1], 2),
                 "two_workers_s": round(walls[2], 2),
                 "speedup_two_workers": round(walls[1] / walls[2], 2),
+                "two_workers_fresh_process_per_trial_s": {
+                    "forkserver": round(walls["forkserver"], 2),
+                    "spawn": round(walls["spawn"], 2),
+                },
             },
             indent=2,
         )

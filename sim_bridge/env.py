@@ -13,6 +13,15 @@ task's stages in order, cumulative), ``success``, ``noop``/``noop_reason``,
 ``variation``, ``task`` and ``sim_time_s``. An episode terminates on success or
 when the cloth is no longer sane (then no stage is updated); it is truncated at
 the task's ``max_steps``. The reward is 1.0 on the step that succeeds, else 0.
+
+One episode per process, for evaluations: PyBullet keeps state from one episode to
+the next inside a process even across physics clients (measured: a Curtain Open
+material episode after another one of that task and variation diverges from step 1,
+the same primitives then ending in failure where the same episode in a fresh process
+succeeds; a previous episode of another task, or a bare client, changes nothing). So
+:func:`make_env` is marked :func:`~remobot_ros.eval.episodes.fresh_process_per_trial`:
+the evaluation executors run each trial in a process of its own, and a trial (a seed)
+is the same episode on the pool, on Ray and in ``remobot eval replay``.
 """
 
 from __future__ import annotations
@@ -23,6 +32,7 @@ import gymnasium as gym
 import numpy as np
 
 from remobot_ros.errors import ConfigError
+from remobot_ros.eval.episodes import fresh_process_per_trial
 from remobot_ros.primitives import NUM_PRIMITIVES, Primitive, parse_primitive
 from remobot_ros.tasks import TaskSpec, check_variation
 from sim_bridge.config import SimConfig
@@ -179,6 +189,7 @@ class SimEnv(gym.Env):
         }
 
 
+@fresh_process_per_trial
 def make_env(
     task: str | TaskSpec | SimTask, variation: str = "default", config: SimConfig | None = None
 ) -> SimEnv:

@@ -6,11 +6,13 @@ import json
 import os
 
 import pytest
+from leaky_env_support import MADE_HERE, fresh_leaky_env, leaky_env
 
 from remobot_ros.encoders import get_encoder
 from remobot_ros.errors import ConfigError, DatasetError, EvaluationError
 from remobot_ros.eval import records
 from remobot_ros.eval.config import EVAL_SEED_BASE, EvalConfig, eval_seed
+from remobot_ros.eval.episodes import needs_fresh_process
 from remobot_ros.eval.runner import evaluate, load_demos, run_episode, smoke
 from remobot_ros.eval.toy import ToyEnv, build_demos
 from remobot_ros.policies import FEATURES, MethodOptions, get_method, method_names
@@ -116,6 +118,43 @@ def test_parallel_equals_serial(tmp_path, demos):
         )
         assert _strip(serial.trials) == _strip(parallel.trials)
         assert len(parallel.trials) == 4
+
+
+def test_a_factory_marked_fresh_process_gets_a_process_per_trial(tmp_path, demos):
+    """Episodes that leak state within a process: unmarked, a serial run's later trials
+    are not the trials of their seeds; marked, every trial runs in a process of its own
+    and equals the plain toy's, serial or parallel."""
+    plain = _strip(
+        evaluate(_config(tmp_path / "plain", method="remobot"), demos=demos, progress=False).trials
+    )
+    assert sum(t["success"] for t in plain) >= 2
+    MADE_HERE.clear()
+    leaked = evaluate(
+        _config(tmp_path / "leaked", method="remobot"),
+        env_factory=leaky_env,
+        demos=demos,
+        progress=False,
+    )
+    assert _strip(leaked.trials)[0] == plain[0]
+    assert _strip(leaked.trials)[1:] != plain[1:]  # the leak shows
+    for workers in (1, 2):
+        MADE_HERE.clear()
+        fresh = evaluate(
+            _config(tmp_path / f"fresh{workers}", method="remobot", workers=workers),
+            env_factory=fresh_leaky_env,
+            demos=demos,
+            progress=False,
+        )
+        assert _strip(fresh.trials) == plain
+        assert MADE_HERE == []  # nothing ran in this process
+
+
+def test_the_simulator_is_marked_fresh_process_and_the_toy_is_not():
+    from remobot_ros.eval.runner import env_factory_spec
+
+    assert needs_fresh_process(env_factory_spec(EvalConfig(task="curtain_open")))
+    assert not needs_fresh_process(env_factory_spec(EvalConfig(task="curtain_open", env="toy")))
+    assert not needs_fresh_process(leaky_env)
 
 
 def test_resume_after_a_torn_line(tmp_path, demos):

@@ -171,6 +171,21 @@ def test_a_trained_encoder_gives_the_pools_trials_on_ray(cluster, tmp_path):
     assert _strip(on_ray.trials) == _strip(pool.trials)
 
 
+def test_a_factory_marked_fresh_process_gets_a_new_ray_worker_per_trial(cluster, tmp_path, demos):
+    """Episodes that leak state within a process (leaky_env_support): marked
+    ``fresh_process_per_trial``, each Ray worker runs one trial and exits, and every trial
+    is the plain toy's."""
+    plain = evaluate(_config(tmp_path / "p", workers=2), demos=demos, progress=False)
+    on_ray = evaluate(
+        _config(tmp_path / "r", executor="ray"),
+        env_factory="leaky_env_support:fresh_leaky_env",
+        demos=demos,
+        progress=False,
+    )
+    assert on_ray.complete
+    assert _strip(on_ray.trials) == _strip(plain.trials)
+
+
 def test_a_ray_run_resumes_and_grows(cluster, tmp_path, demos):
     first = evaluate(_config(tmp_path, executor="ray", trials=2), demos=demos, progress=False)
     assert len(first.trials) == 2

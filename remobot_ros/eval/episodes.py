@@ -9,7 +9,7 @@ from __future__ import annotations
 import importlib
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -28,6 +28,25 @@ def resolve(spec: str | Callable[..., Any]) -> Callable[..., Any]:
         return getattr(importlib.import_module(module), attr)
     except (ImportError, AttributeError) as exc:
         raise ConfigError(f"cannot load {spec!r}: {exc}") from exc
+
+
+#: the attribute that marks an environment factory as :func:`fresh_process_per_trial`
+FRESH_PROCESS_ATTR = "remobot_fresh_process_per_trial"
+_Factory = TypeVar("_Factory", bound=Callable[..., Any])
+
+
+def fresh_process_per_trial(factory: _Factory) -> _Factory:
+    """Mark an environment factory whose episodes carry state from one to the next
+    within a process: the executors then run each of its trials in a process of its own
+    (:mod:`remobot_ros.eval.executors`), so a trial does the same wherever and after
+    whatever it runs (the PyBullet simulator: sim_bridge/env.py says why)."""
+    setattr(factory, FRESH_PROCESS_ATTR, True)
+    return factory
+
+
+def needs_fresh_process(spec: str | Callable[..., Any]) -> bool:
+    """Whether the factory named by ``spec`` is marked :func:`fresh_process_per_trial`."""
+    return bool(getattr(resolve(spec), FRESH_PROCESS_ATTR, False))
 
 
 def run_episode(

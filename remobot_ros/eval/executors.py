@@ -18,6 +18,12 @@ freshly reset policy, so where it runs does not change what it does:
   written to the node's temporary folder when its path is not there,
   :func:`local_encoder`).
 
+An environment factory marked
+:func:`~remobot_ros.eval.episodes.fresh_process_per_trial` (the simulator, whose
+episodes carry state within a process) gets one fresh process per trial on either
+executor: the pool's workers (``workers`` of them, one even when ``workers`` is 1) each
+run one trial and are replaced, Ray's workers exit after one task (``max_calls=1``).
+
 A trial that raises is recorded with its error (retried by the next run). A Ray
 task whose worker dies is retried by Ray (``RAY_TASK_RETRIES`` times) and then
 recorded with the error, never dropped; a dead process of the local pool stops the
@@ -44,7 +50,7 @@ from typing import Any
 from remobot_ros import atomic
 from remobot_ros.errors import ConfigError, EvaluationError
 from remobot_ros.eval.config import EvalConfig
-from remobot_ros.eval.episodes import resolve, run_episode
+from remobot_ros.eval.episodes import needs_fresh_process, resolve, run_episode
 from remobot_ros.policies import EncoderChoice, PolicyRecipe
 from remobot_ros.tasks import get_task
 
@@ -207,8 +213,31 @@ def _single_threaded() -> Iterator[None]:
                 os.environ[k] = v
 
 
+#: what the fork server of fresh trial processes imports first (then the env's module)
+FRESH_PRELOAD: tuple[str, ...] = ("remobot_ros.eval.fresh_preload",)
+
+
+def _fresh_context(payload: Payload) -> Any:
+    """Where one process per trial comes from: a fork server that imported the
+    environment's module and the policies once (a spawned process pays their imports,
+    seconds, per trial), and never ran an episode. Spawn where there is no fork server.
+
+    The fork server starts with the first such pool of this process and serves the later
+    ones: its children have the environment variables of that moment, not of later ones.
+    """
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("spawn")
+    ctx = multiprocessing.get_context("forkserver")
+    preload = list(FRESH_PRELOAD)
+    if isinstance(payload.env_factory, str):
+        preload.append(payload.env_factory.partition(":")[0])
+    ctx.set_forkserver_preload(preload)
+    return ctx
+
+
 def _process_results(payload: Payload, jobs: list[Job], workers: int):
-    if workers <= 1 or len(jobs) <= 1:
+    fresh = needs_fresh_process(payload.env_factory)
+    if (workers <= 1 or len(jobs) <= 1) and not fresh:
         _init_worker(payload)
         try:
             for job in jobs:
@@ -216,14 +245,15 @@ def _process_results(payload: Payload, jobs: list[Job], workers: int):
         finally:
             _WORKER.clear()
         return
-    ctx = multiprocessing.get_context("spawn")
+    ctx = _fresh_context(payload) if fresh else multiprocessing.get_context("spawn")
     # workers start lazily while jobs are submitted: keep the one-thread environment until then
     with _single_threaded():
         pool = ProcessPoolExecutor(
-            max_workers=min(workers, len(jobs)),
+            max_workers=max(1, min(workers, len(jobs))),
             mp_context=ctx,
             initializer=_init_worker,
             initargs=(payload,),
+            max_tasks_per_child=1 if fresh else None,
         )
         futures = [pool.submit(_run_trial, job) for job in jobs]
     try:
@@ -271,7 +301,9 @@ def _ray_results(payload: Payload, jobs: list[Job], *, address: str):
         return
     connected = connect_ray(address)
     try:
-        trial = ray.remote(num_cpus=1, max_retries=RAY_TASK_RETRIES)(_ray_trial)
+        # max_calls=1: the worker process exits after its trial (fresh_process_per_trial)
+        calls = 1 if needs_fresh_process(payload.env_factory) else 0
+        trial = ray.remote(num_cpus=1, max_retries=RAY_TASK_RETRIES, max_calls=calls)(_ray_trial)
         payload_ref = ray.put(with_checkpoint(payload))
         running: dict[Any, Job] = {trial.remote(payload_ref, job): job for job in jobs}
         while running:
