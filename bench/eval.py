@@ -29,11 +29,14 @@ from remobot_ros.policies import method_names
 from remobot_ros.policies.bc import BCPolicy
 
 
-def decision_times(demos, *, repeats: int) -> dict[str, float]:
-    """Mean ms per ``act`` over episodes replaying the demonstrations' frames."""
+def decision_times(demos, *, repeats: int, out_dir: str) -> dict[str, float]:
+    """Mean ms per ``act`` over episodes replaying the demonstrations' frames (the
+    learned methods' checkpoints go under ``out_dir``, not the repository's results/)."""
     out = {}
     for method in method_names():
-        config = EvalConfig(task="table_uncover", method=method, env="toy", bc_epochs=20)
+        config = EvalConfig(
+            task="table_uncover", method=method, env="toy", bc_epochs=20, out=out_dir
+        )
         policy = method_recipe(config, demos).build()
         feats = demos.features[: 40 * repeats]
         policy.reset()
@@ -57,7 +60,8 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=8)
     args = parser.parse_args()
     demos = build_demos("table_uncover", encoder=get_encoder("thumbnail"), n_demos=20)
-    times = decision_times(demos, repeats=3)
+    with tempfile.TemporaryDirectory() as tmp:
+        times = decision_times(demos, repeats=3, out_dir=tmp)
 
     rng = np.random.default_rng(0)
     x = rng.standard_normal((700, 2304)).astype(np.float32)
