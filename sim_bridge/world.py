@@ -2,9 +2,11 @@
 
 Each :class:`World` owns its own physics client, so several environments can live
 in one process. ``reset()`` empties the client (``resetSimulation`` with the
-deformable world), which makes every episode start from the same solver state:
-runs are bit-identical for the same actions (``saveState`` would not restore
-soft bodies, so episodes are rebuilt instead).
+deformable world) and episodes are rebuilt (``saveState`` would not restore soft
+bodies). The same actions then give bit-identical episodes in a fresh process; within
+one process PyBullet carries state across episodes, even across clients (a Curtain
+Open material or position episode after another one of that task differs), which is
+why evaluations run each trial in a process of its own (sim_bridge/env.py).
 """
 
 from __future__ import annotations
