@@ -70,20 +70,25 @@ def main() -> None:
     BCPolicy.fit(x, y, seed=0)
     bc_train_s = time.perf_counter() - start
 
-    walls = {}
+    walls: dict = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for workers in (1, 2):
+
+        def timed(key, out: str, workers: int, **kw) -> None:
+            """Wall time of ``args.trials`` ReMoBot toy trials into ``walls[key]``."""
             config = EvalConfig(
                 task="table_uncover",
                 method="remobot",
                 env="toy",
                 trials=args.trials,
-                out=f"{tmp}/w{workers}",
+                out=f"{tmp}/{out}",
                 workers=workers,
             )
             start = time.perf_counter()
-            evaluate(config, demos=demos, progress=False)
-            walls[workers] = time.perf_counter() - start
+            evaluate(config, demos=demos, progress=False, **kw)
+            walls[key] = time.perf_counter() - start
+
+        for workers in (1, 2):
+            timed(workers, f"w{workers}", workers)
         import multiprocessing
 
         from remobot_ros.eval import executors
@@ -92,17 +97,7 @@ def main() -> None:
         for name in ("forkserver", "spawn"):
             if name == "spawn":  # what a fresh process per trial costs without the fork server
                 executors._fresh_context = lambda _payload: multiprocessing.get_context("spawn")
-            config = EvalConfig(
-                task="table_uncover",
-                method="remobot",
-                env="toy",
-                trials=args.trials,
-                out=f"{tmp}/fresh-{name}",
-                workers=2,
-            )
-            start = time.perf_counter()
-            evaluate(config, env_factory=fresh_toy_env, demos=demos, progress=False)
-            walls[name] = time.perf_counter() - start
+            timed(name, f"fresh-{name}", 2, env_factory=fresh_toy_env)
         executors._fresh_context = forkserver_context
     print(
         json.dumps(
