@@ -47,28 +47,56 @@ def _demonstration() -> tuple[Path, int, list[str]]:
     pytest.fail(f"no successful shipped demonstration in {folder}")
 
 
+class _Watcher:
+    """The episode statuses, commands and acknowledgements, with when each arrived."""
+
+    def __init__(self, ctx) -> None:
+        from remobot_ros.episode import EpisodeStatus
+        from remobot_ros.qos import EPISODE_HISTORY_QOS
+        from remobot_ros.topics import COMMAND_TOPIC, EPISODE_TOPIC, EXECUTED_TOPIC
+
+        self.ctx = ctx
+        self.statuses: list[EpisodeStatus] = []
+        self.commands: list[str] = []
+        self.executed: list[str] = []
+        self._sent_at: list[float] = []
+        self._acked_at: list[float] = []
+        ctx.create_subscription(
+            EPISODE_TOPIC,
+            "string",
+            lambda m: self.statuses.append(EpisodeStatus.from_json(m.data)),
+            qos=EPISODE_HISTORY_QOS,
+        )
+        ctx.create_subscription(COMMAND_TOPIC, "string", self._on_command)
+        ctx.create_subscription(EXECUTED_TOPIC, "string", self._on_executed)
+
+    def _on_command(self, msg) -> None:
+        self.commands.append(msg.data)
+        self._sent_at.append(time.monotonic())
+
+    def _on_executed(self, msg) -> None:
+        self.executed.append(msg.data)
+        self._acked_at.append(time.monotonic())
+
+    def slowest_step(self) -> str:
+        """The step that waited longest from its command to its acknowledgement."""
+        waits = [b - a for a, b in zip(self._sent_at, self._acked_at, strict=False)]
+        if not waits:
+            return "none acknowledged"
+        i = max(range(len(waits)), key=waits.__getitem__)
+        return f"step {i + 1}, {waits[i]:.1f} s"
+
+
 def test_policy_executor_and_emulator_uncover_the_table_over_dds(tmp_path):
-    from remobot_ros.episode import EpisodeStatus
     from remobot_ros.middleware.dds import DdsContext
     from remobot_ros.nodes.policy_loop import PolicyNodeConfig
     from remobot_ros.nodes.policy_node import load_parts
-    from remobot_ros.qos import EPISODE_HISTORY_QOS
-    from remobot_ros.topics import COMMAND_TOPIC, EPISODE_TOPIC, EXECUTED_TOPIC
 
     demos, seed, demonstrated = _demonstration()
     load_parts(PolicyNodeConfig(dataset=str(demos)))  # the dataset cache, so the node starts fast
     ctx = DdsContext(node_name="e2e_watcher", domain_id=int(os.environ["ROS_DOMAIN_ID"]))
-    statuses: list[EpisodeStatus] = []
-    commands: list[str] = []
-    executed: list[str] = []
-    ctx.create_subscription(
-        EPISODE_TOPIC,
-        "string",
-        lambda m: statuses.append(EpisodeStatus.from_json(m.data)),
-        qos=EPISODE_HISTORY_QOS,
-    )
-    ctx.create_subscription(COMMAND_TOPIC, "string", lambda m: commands.append(m.data))
-    ctx.create_subscription(EXECUTED_TOPIC, "string", lambda m: executed.append(m.data))
+    watcher = _Watcher(ctx)
+    statuses, commands, executed = watcher.statuses, watcher.commands, watcher.executed
     emulator = EmulatorProcess(
         tmp_path, extra=("--task", TASK, "--seed", str(seed), "--log-level", "debug")
     ).start()
@@ -115,13 +143,15 @@ def test_policy_executor_and_emulator_uncover_the_table_over_dds(tmp_path):
     assert last.success, tail
     assert last.stages == {"approach": True, "grasp": True, "uncover": True}
     moved = [s.primitive for s in episode if s.step > 0]
-    print(f"\nepisode of seed {seed}: {last.step} steps in {took:.0f} s; demonstration "
-          f"{len(demonstrated)} steps; same primitives: {moved == demonstrated}")  # fmt: skip
+    slow = watcher.slowest_step()
+    print(f"\nepisode of seed {seed}: {last.step} steps in {took:.0f} s; slowest command to "
+          f"acknowledgement: {slow}; demonstration {len(demonstrated)} steps; same primitives: "
+          f"{moved == demonstrated}")  # fmt: skip
     warnings = [
         line for name in ("policy_node", "spot_executor") for line in text[name].splitlines()
         if "WARNING" in line or "ERROR" in line
     ]  # fmt: skip
-    assert moved == demonstrated, (moved, demonstrated, warnings[-20:])  # = sim_bridge's
+    assert moved == demonstrated, (moved, demonstrated, slow, warnings[-20:])  # = sim_bridge's
     assert commands[: len(demonstrated)] == demonstrated
     assert executed == demonstrated  # each acknowledged once, in order
     for name, body in text.items():

@@ -176,6 +176,42 @@ def test_a_streamed_frame_taken_before_an_ack_is_never_sent_after_it(make_graph)
     assert all(i.header.stamp.to_ns() > graph.node.last_ack_ns for i in after_ack)
 
 
+class CameraAtTheRobotsPace(FakeExecutor):
+    """The stream's first capture returns only once a step is under way, stamped then (an
+    emulated robot whose camera waits for its world while a motion runs)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.gate = threading.Event()
+        self.in_capture = threading.Event()
+
+    def capture(self) -> Frame:
+        if self.captures == 0:
+            self.in_capture.set()
+            assert self.started.wait(5.0)
+            time.sleep(0.05)
+            self.captures += 1
+            return Frame(self.rgb, time.time_ns())  # the robot moving
+        return super().capture()
+
+
+def test_a_frame_whose_capture_began_before_a_command_is_not_sent_during_its_step(make_graph):
+    """What made the emulator end-to-end test press one primitive twice on a loaded CI
+    machine: that frame reached a policy that had stopped waiting for the slow step's
+    acknowledgement (its ack timeout), and it decided on the robot mid-motion."""
+    executor = CameraAtTheRobotsPace()
+    graph = make_graph(executor, image_rate_hz=20.0)
+    assert graph.spin_until(executor.in_capture.is_set)
+    graph.send("arm_up")
+    assert graph.spin_until(lambda: executor.captures >= 1)  # the capture came back mid-step
+    graph.spin_until(lambda: False, timeout_s=0.3)
+    assert graph.images == []  # nothing while the step runs
+    executor.gate.set()
+    assert graph.spin_until(lambda: graph.executed == ["arm_up"] and len(graph.images) >= 1)
+    assert graph.acks_at == [0]
+    assert all(i.header.stamp.to_ns() > graph.node.last_ack_ns for i in graph.images)
+
+
 def test_no_frame_is_streamed_while_a_step_runs(make_graph):
     executor = FakeExecutor()
     executor.gate = threading.Event()

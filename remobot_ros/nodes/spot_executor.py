@@ -17,8 +17,9 @@ once the cause is fixed. Missing credentials or a missing SDK stop the node at s
 Threads: the robot is commanded from one worker thread and the camera is read from
 another, so the node keeps spinning (and logging) while a step runs; both only
 publish, which every backend allows from any thread. No frame is streamed while a step
-runs, and a streamed frame whose capture began before an acknowledgement is dropped,
-never published after it: the frames around an acknowledgement are its fresh one.
+runs: a streamed frame whose capture began before a command was admitted or acknowledged
+is dropped, never published after it, so the frames around an acknowledgement are its
+fresh one and none shows the robot moving.
 """
 
 from __future__ import annotations
@@ -108,8 +109,10 @@ class SpotExecutorNode:
         self.last_ack_ns: int | None = None  # node clock when remobot/executed was last sent
         self._camera_log = _RateLimitedLog(self.log)
         self._camera_lock = threading.Lock()  # one capture at a time
-        #: acknowledgements sent so far; the lock orders them with streamed frames
+        #: acknowledgements sent and commands admitted so far; the lock orders both with
+        #: streamed frames
         self._acks = 0
+        self._admitted = 0
         self._ack_lock = threading.Lock()
         self._jobs: queue.Queue[Primitive | None] = queue.Queue()
         self._stopping = threading.Event()
@@ -141,6 +144,8 @@ class SpotExecutorNode:
             assert admission.primitive is not None
             self.log.info(f"queued {admission.primitive.wire_name}: {admission.reason}")
         else:
+            with self._ack_lock:  # a streamed frame whose capture began before it is dropped
+                self._admitted += 1
             self._jobs.put(admission.primitive)
 
     def on_watchdog(self) -> None:
@@ -237,13 +242,15 @@ class SpotExecutorNode:
                 return
             if self.gate.running is not None:
                 continue  # a step is under way: its fresh frame follows its acknowledgement
-            acks = self._acks
+            acks, admitted = self._acks, self._admitted
             frame = self._capture()
             with self._ack_lock:
-                # a frame taken before an acknowledgement is never sent after it: it may
-                # show the robot still moving, and a policy short of a fresh frame might
-                # decide on it (its clock safety net)
-                if frame is not None and self._acks == acks:
+                # a frame whose capture began before a command was admitted or acknowledged
+                # is never sent after it: it may show the robot moving, and a policy that
+                # stopped waiting for the acknowledgement (its ack timeout) or short of a
+                # fresh frame (its clock safety net) might decide on it
+                quiet = self._acks == acks and self._admitted == admitted
+                if frame is not None and quiet and self.gate.running is None:
                     self._publish(frame)
 
     # -- shutdown ----------------------------------------------------------------------------
