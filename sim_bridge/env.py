@@ -21,7 +21,9 @@ the same primitives then ending in failure where the same episode in a fresh pro
 succeeds; a previous episode of another task, or a bare client, changes nothing). So
 :func:`make_env` is marked :func:`~remobot_ros.eval.episodes.fresh_process_per_trial`:
 the evaluation executors run each trial in a process of its own, and a trial (a seed)
-is the same episode on the pool, on Ray and in ``remobot eval replay``.
+is the same episode on the pool, on Ray and in ``remobot eval replay``. Its fork server
+imports ``pybullet`` once (no client, no episode: the state the processes fork from),
+so a trial does not import it again nor print its build banner.
 """
 
 from __future__ import annotations
@@ -189,7 +191,7 @@ class SimEnv(gym.Env):
         }
 
 
-@fresh_process_per_trial
+@fresh_process_per_trial(preload=("pybullet",))
 def make_env(
     task: str | TaskSpec | SimTask, variation: str = "default", config: SimConfig | None = None
 ) -> SimEnv:

@@ -36,3 +36,19 @@ def leaky_env(task: str, variation: str = "default") -> ToyEnv:
 @fresh_process_per_trial
 def fresh_leaky_env(task: str, variation: str = "default") -> ToyEnv:
     return _leaky(task, variation)
+
+
+@fresh_process_per_trial(preload=("preload_probe_support",))
+def fresh_probed_env(task: str, variation: str = "default") -> ToyEnv:
+    """The plain toy, after the import its fork server is asked to do once."""
+    import preload_probe_support  # noqa: F401  (as the simulator imports pybullet)
+
+    return ToyEnv(task, variation=variation)
+
+
+@fresh_process_per_trial
+def fresh_unprobed_env(task: str, variation: str = "default") -> ToyEnv:
+    """The same without ``preload``: each trial's process imports the module itself."""
+    import preload_probe_support  # noqa: F401
+
+    return ToyEnv(task, variation=variation)

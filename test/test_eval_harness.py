@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import json
 import os
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 from leaky_env_support import MADE_HERE, fresh_leaky_env, leaky_env
@@ -12,7 +15,11 @@ from remobot_ros.encoders import get_encoder
 from remobot_ros.errors import ConfigError, DatasetError, EvaluationError
 from remobot_ros.eval import records
 from remobot_ros.eval.config import EVAL_SEED_BASE, EvalConfig, eval_seed
-from remobot_ros.eval.episodes import needs_fresh_process
+from remobot_ros.eval.episodes import (
+    fresh_process_per_trial,
+    fresh_process_preload,
+    needs_fresh_process,
+)
 from remobot_ros.eval.runner import evaluate, load_demos, run_episode, smoke
 from remobot_ros.eval.toy import ToyEnv, build_demos
 from remobot_ros.policies import FEATURES, MethodOptions, get_method, method_names
@@ -147,6 +154,56 @@ def test_a_factory_marked_fresh_process_gets_a_process_per_trial(tmp_path, demos
         )
         assert _strip(fresh.trials) == plain
         assert MADE_HERE == []  # nothing ran in this process
+
+
+_PRELOAD_CHILD = """
+import os, sys
+import leaky_env_support
+from remobot_ros.encoders import get_encoder
+from remobot_ros.eval.config import EvalConfig
+from remobot_ros.eval.runner import evaluate
+from remobot_ros.eval.toy import build_demos
+
+demos = build_demos("table_uncover", encoder=get_encoder("thumbnail"), n_demos=8)
+config = EvalConfig(task="table_uncover", env="toy", trials=4, demos=8, workers=2, out=sys.argv[1])
+run = evaluate(config, env_factory=getattr(leaky_env_support, sys.argv[2]), demos=demos,
+               progress=False)
+print(f"evaluation in process {os.getpid()}: {len(run.trials)} trials", flush=True)
+"""
+
+
+@pytest.mark.parametrize(
+    ("factory", "imports"), [("fresh_probed_env", 1), ("fresh_unprobed_env", 4)]
+)
+def test_the_fork_server_imports_a_factorys_preload_once(tmp_path, factory, imports):
+    """``preload``: the fork server imports the module once, before it forks the trials'
+    processes, which find it imported (the simulator's pybullet: its banner prints once a
+    run, not once a trial). Without it each of the 4 trial processes imports it. A child
+    interpreter, so that its fork server starts with this factory's preload."""
+    here = str(Path(__file__).resolve().parent)
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join(filter(None, [here, os.environ.get("PYTHONPATH")])),
+    }
+    done = subprocess.run(
+        [sys.executable, "-c", _PRELOAD_CHILD, str(tmp_path), factory],
+        capture_output=True, text=True, env=env, timeout=600, check=False,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-3000:]
+    announced = [line for line in done.stdout.splitlines() if line.startswith("preload probe")]
+    assert len(announced) == imports, done.stdout
+    assert "4 trials" in done.stdout
+    evaluator = done.stdout.split("evaluation in process ")[1].split(":")[0]
+    assert all(not line.endswith(f" {evaluator}") for line in announced)  # not the main one
+
+
+def test_fresh_process_preload_names_modules():
+    assert fresh_process_preload("sim_bridge.env:make_env") == ("pybullet",)
+    assert fresh_process_preload(fresh_leaky_env) == ()
+    assert fresh_process_preload(leaky_env) == ()
+    for bad in ("pybullet", (".relative",), ("",), (3,)):
+        with pytest.raises(TypeError, match="fresh_process_per_trial"):
+            fresh_process_per_trial(preload=bad)  # type: ignore[arg-type]
 
 
 def test_the_simulator_is_marked_fresh_process_and_the_toy_is_not():

@@ -9,7 +9,7 @@ from __future__ import annotations
 import importlib
 import time
 from collections.abc import Callable
-from typing import Any, TypeVar
+from typing import Any, TypeVar, overload
 
 import numpy as np
 
@@ -35,18 +35,54 @@ FRESH_PROCESS_ATTR = "remobot_fresh_process_per_trial"
 _Factory = TypeVar("_Factory", bound=Callable[..., Any])
 
 
-def fresh_process_per_trial(factory: _Factory) -> _Factory:
+@overload
+def fresh_process_per_trial(factory: _Factory, *, preload: tuple[str, ...] = ()) -> _Factory: ...
+
+
+@overload
+def fresh_process_per_trial(
+    factory: None = None, *, preload: tuple[str, ...] = ()
+) -> Callable[[_Factory], _Factory]: ...
+
+
+def fresh_process_per_trial(
+    factory: _Factory | None = None, *, preload: tuple[str, ...] = ()
+) -> _Factory | Callable[[_Factory], _Factory]:
     """Mark an environment factory whose episodes carry state from one to the next
     within a process: the executors then run each of its trials in a process of its own
     (:mod:`remobot_ros.eval.executors`), so a trial does the same wherever and after
-    whatever it runs (the PyBullet simulator: sim_bridge/env.py says why)."""
-    setattr(factory, FRESH_PROCESS_ATTR, True)
-    return factory
+    whatever it runs (the PyBullet simulator: sim_bridge/env.py says why).
+
+    ``preload``: modules the fork server of those processes imports before it forks any
+    (``@fresh_process_per_trial(preload=("pybullet",))``): imports each trial would pay
+    again, and whose banners would print once per trial. Only modules that hold no
+    episode's state at import: the processes fork from that state.
+    """
+    if isinstance(preload, str):
+        raise TypeError(f"fresh_process_per_trial(preload=...) takes a tuple, got {preload!r}")
+    names = tuple(preload)
+    for name in names:
+        if not isinstance(name, str) or not name or name.startswith("."):
+            raise TypeError(
+                f"fresh_process_per_trial(preload=...) takes absolute module names, got {name!r}"
+            )
+
+    def mark(f: _Factory) -> _Factory:
+        setattr(f, FRESH_PROCESS_ATTR, names)
+        return f
+
+    return mark if factory is None else mark(factory)
 
 
 def needs_fresh_process(spec: str | Callable[..., Any]) -> bool:
     """Whether the factory named by ``spec`` is marked :func:`fresh_process_per_trial`."""
-    return bool(getattr(resolve(spec), FRESH_PROCESS_ATTR, False))
+    return getattr(resolve(spec), FRESH_PROCESS_ATTR, None) is not None
+
+
+def fresh_process_preload(spec: str | Callable[..., Any]) -> tuple[str, ...]:
+    """The modules the factory named by ``spec`` asks the fork server to import (its
+    :func:`fresh_process_per_trial` ``preload``; empty when unmarked)."""
+    return tuple(getattr(resolve(spec), FRESH_PROCESS_ATTR, None) or ())
 
 
 def run_episode(

@@ -50,7 +50,12 @@ from typing import Any
 from remobot_ros import atomic
 from remobot_ros.errors import ConfigError, EvaluationError
 from remobot_ros.eval.config import EvalConfig
-from remobot_ros.eval.episodes import needs_fresh_process, resolve, run_episode
+from remobot_ros.eval.episodes import (
+    fresh_process_preload,
+    needs_fresh_process,
+    resolve,
+    run_episode,
+)
 from remobot_ros.policies import EncoderChoice, PolicyRecipe
 from remobot_ros.tasks import get_task
 
@@ -219,8 +224,9 @@ FRESH_PRELOAD: tuple[str, ...] = ("remobot_ros.eval.fresh_preload",)
 
 def _fresh_context(payload: Payload) -> Any:
     """Where one process per trial comes from: a fork server that imported the
-    environment's module and the policies once (a spawned process pays their imports,
-    seconds, per trial), and never ran an episode. Spawn where there is no fork server.
+    environment's module, the modules its factory names (``preload``) and the policies
+    once (a spawned process pays their imports, seconds, per trial), and never ran an
+    episode. Spawn where there is no fork server.
 
     The fork server starts with the first such pool of this process and serves the later
     ones: its children have the environment variables of that moment, not of later ones.
@@ -231,6 +237,7 @@ def _fresh_context(payload: Payload) -> Any:
     preload = list(FRESH_PRELOAD)
     if isinstance(payload.env_factory, str):
         preload.append(payload.env_factory.partition(":")[0])
+    preload += fresh_process_preload(payload.env_factory)
     ctx.set_forkserver_preload(preload)
     return ctx
 
