@@ -111,6 +111,30 @@ def test_acknowledgement_timeout_falls_back_to_settle(caplog):
     assert "no remobot/executed" in caplog.text
 
 
+def test_a_step_slower_than_the_ack_timeout_still_gets_one_decision(caplog):
+    """A step past ``ack_timeout_s`` (a loaded machine): the loop stops waiting for its
+    acknowledgement, and an executor that sends no frame while a step runs (spot_executor,
+    sim_bridge) still gets one decision, on the fresh frame after the late ack. A frame
+    that shows the robot mid-step would be decided on at once: spot_executor drops those
+    (test_spot_node.py)."""
+    for mid_step_frame in (False, True):
+        loop, policy = make(ack_timeout_s=15.0, settle_s=0.5)
+        assert loop.on_frame(frame(1), stamp_ns=S, now_ns=S) is not None
+        with caplog.at_level("WARNING"):
+            assert loop.poll(17 * S) is None  # timed out; nothing new to decide on
+        assert "no remobot/executed" in caplog.text
+        if mid_step_frame:
+            early = loop.on_frame(frame(5), stamp_ns=2 * S, now_ns=17 * S + MS)
+            assert early is not None  # the second press the busy robot would drop
+            continue
+        assert loop.on_executed(Primitive(1), now_ns=18 * S) is None  # late; no command out
+        fresh = loop.on_frame(frame(2), stamp_ns=18 * S + 50 * MS, now_ns=18 * S + 60 * MS)
+        assert fresh is not None
+        assert fresh.step == 2
+        assert loop.on_frame(frame(3), stamp_ns=18 * S + 90 * MS, now_ns=18 * S + 99 * MS) is None
+        assert policy.seen == [1.0, 2.0]
+
+
 def test_safety_net_decides_on_a_frame_received_after_the_acknowledgement(caplog):
     """A lockstep executor's single fresh frame stamped 'too early' (another clock, or a
     busy process) is taken after settle_s instead of stalling the episode."""
