@@ -129,17 +129,25 @@ def test_cli_dry_run_then_runs_only_what_is_unfinished(tmp_path, capsys):
         "--no-progress",
     ]
     assert main([*argv, "--dry-run"]) == 0
-    text = capsys.readouterr().out
-    assert "| 1 | main | Gap Cover | ReMoBot | default, 20 demos, K=10 L=5 | 0/2 | to run |" in text
+    said = capsys.readouterr()
+    assert (
+        "| 1 | main | Gap Cover | ReMoBot | default, 20 demos, K=10 L=5 | 0/2 | to run |"
+        in said.out
+    )
+    assert f"no run of this plan is recorded under {out}/ yet" in said.err  # a wrong --out?
     assert not out.exists()
     assert main(argv) == 0
-    text = capsys.readouterr().out
+    said = capsys.readouterr()
+    text = said.out
     assert "[1/1]" in text
+    assert "no run of this plan" in said.err  # before it ran
     assert (out / "report.md").is_file()
     run = next(out.rglob("trials.jsonl"))
     assert len(records.read_jsonl(run)) == 2
     assert main(argv) == 0  # all done: nothing runs again
-    text = capsys.readouterr().out
+    said = capsys.readouterr()
+    text = said.out
     assert "1 of 1 runs done" in text
+    assert "no run of this plan" not in said.err
     assert "[1/1]" not in text
     assert len(records.read_jsonl(run)) == 2

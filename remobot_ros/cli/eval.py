@@ -206,7 +206,16 @@ def _paper(args: argparse.Namespace) -> int:
     tables = [t.strip() for t in args.tables.split(",") if t.strip()]
     plan = paper_plan(base, tasks=tasks, methods=methods, tables=tables)
     workers = base.workers if base.workers > 0 else (os.cpu_count() or 1)
-    print(plan_table(plan, workers=workers)[0])
+    text, totals = plan_table(plan, workers=workers)
+    print(text)
+    if not totals["done"] and not totals["partial"]:
+        print(
+            f"remobot eval paper: no run of this plan is recorded under {base.out}/ yet; if "
+            "earlier runs are in another folder, pass it as --out to resume them (this "
+            "repository keeps its own in results/sim, and results/sim-human for "
+            "--demo-set human-model)",
+            file=sys.stderr,
+        )
     if args.dry_run:
         return 0
     failed = 0
