@@ -142,18 +142,21 @@ def test_a_frame_taken_before_the_ack_is_not_sent_as_the_fresh_one(make_graph):
 
 
 class SlowCamera(FakeExecutor):
-    """A camera whose first capture (the stream's) is held until ``release`` is set."""
+    """A camera whose first capture (the stream's) is held until ``release`` is set, or
+    with ``until_a_step`` until a step has started (an emulated robot whose camera waits
+    for its world while a motion runs); its frame is ``age_ns`` old when it comes."""
 
-    def __init__(self) -> None:
+    def __init__(self, *, until_a_step: bool = False, age_ns: int = 10**9) -> None:
         super().__init__()
         self.in_capture = threading.Event()
-        self.release = threading.Event()
+        self.release = self.started if until_a_step else threading.Event()
+        self.age_ns = age_ns
 
     def capture(self) -> Frame:
         if self.captures == 0:
             self.in_capture.set()
             assert self.release.wait(5.0)
-            frame = Frame(self.rgb, time.time_ns() - 10**9)  # taken before the step ended
+            frame = Frame(self.rgb, time.time_ns() - self.age_ns)
             self.captures += 1
             return frame
         return super().capture()
@@ -163,7 +166,7 @@ def test_a_streamed_frame_taken_before_an_ack_is_never_sent_after_it(make_graph)
     """The stream's capture is under way when a step ends: its frame (the robot still
     moving) must not follow the acknowledgement, where a policy short of a fresh frame
     could decide on it."""
-    executor = SlowCamera()
+    executor = SlowCamera()  # its frame taken before the step ended
     graph = make_graph(executor, image_rate_hz=20.0)
     assert graph.spin_until(executor.in_capture.is_set)
     graph.send("arm_down")  # its fresh frame waits for the camera too
@@ -176,30 +179,12 @@ def test_a_streamed_frame_taken_before_an_ack_is_never_sent_after_it(make_graph)
     assert all(i.header.stamp.to_ns() > graph.node.last_ack_ns for i in after_ack)
 
 
-class CameraAtTheRobotsPace(FakeExecutor):
-    """The stream's first capture returns only once a step is under way, stamped then (an
-    emulated robot whose camera waits for its world while a motion runs)."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.gate = threading.Event()
-        self.in_capture = threading.Event()
-
-    def capture(self) -> Frame:
-        if self.captures == 0:
-            self.in_capture.set()
-            assert self.started.wait(5.0)
-            time.sleep(0.05)
-            self.captures += 1
-            return Frame(self.rgb, time.time_ns())  # the robot moving
-        return super().capture()
-
-
 def test_a_frame_whose_capture_began_before_a_command_is_not_sent_during_its_step(make_graph):
     """What made the emulator end-to-end test press one primitive twice on a loaded CI
     machine: that frame reached a policy that had stopped waiting for the slow step's
     acknowledgement (its ack timeout), and it decided on the robot mid-motion."""
-    executor = CameraAtTheRobotsPace()
+    executor = SlowCamera(until_a_step=True, age_ns=0)  # stamped mid-step: the robot moving
+    executor.gate = threading.Event()
     graph = make_graph(executor, image_rate_hz=20.0)
     assert graph.spin_until(executor.in_capture.is_set)
     graph.send("arm_up")
